@@ -1,0 +1,269 @@
+"""Stage 4b: substrate transport on a moving mesh (arbitrary Lagrangian–Eulerian).
+
+The equation, written on the moving mesh (the ALE frame χ):
+
+    ∂c/∂t|_χ + (b − w)·∇c − ∇·(D ∇c) + χ_B R(c) = f
+
+with b [m s⁻¹] the material (fluid) velocity, w [m s⁻¹] the mesh velocity and ∂c/∂t|_χ the rate
+of change at a point that moves with the mesh. In the biofilm the mesh *is* the material (the
+tail's nodes move with it): b − w = 0 there, and only diffusion and uptake act.
+
+Discretisation (one idea: the stage-3 :class:`~streamer.physics.transport.TransportProblem`
+reassembled on the current configuration)
+------------------------------------------------------------------------------------------
+* The reference mesh (straight P1 or curved P2 geometry) is deformed by the nodal displacement
+  d(t) of its geometry nodes; at t_{n+1} the operators — diffusion, convection with b − w, SUPG
+  with τ from |b − w| on the deformed elements, the shock-capturing term, uptake — are those
+  of the stage-3 problem on that configuration.
+* ∂c/∂t|_χ at a node is the time derivative of its nodal value (nodes move with the mesh):
+  variable-step BDF2 (BDF1 on the first step), the same weights as the FSI
+  (:func:`streamer.solvers.stepping.bdf_weights`). The discrete mesh velocity is the *same*
+  BDF derivative of the nodal positions, interpolated with the geometry's shape functions, so
+  the time derivative and the mesh velocity are consistent with each other.
+* This is the non-conservative ALE form. A uniform field stays uniform to round-off under any
+  mesh motion (the geometric conservation law for constants holds by construction: the BDF
+  weights sum to zero and the gradient of a constant is zero; test_ale_transport guards it).
+  Mass is conserved only to the discretisation error; the coupled model reports the global
+  balance inflow − outflow − uptake − d/dt ∫ c at every step.
+* SUPG is consistent on the moving mesh: its test function τ (b − w)·∇v weighs the whole
+  residual, the ALE time derivative included; so does the shock-capturing residual.
+* Newton with the exact Jacobian (:class:`streamer.solvers.newton.NewtonSolver`); the
+  factorisation of the previous configuration is kept as long as it still contracts.
+
+State layout: ``State.x = [c, d_x, d_y]`` (nodal concentrations, then the nodal displacement of
+the geometry nodes), so one :class:`~streamer.solvers.stepping.State` holds the BDF history of
+both and a checkpoint restores both.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import logging
+import time
+from dataclasses import dataclass, field
+from typing import Any, Callable, Mapping
+
+import numpy as np
+import scipy.sparse as sp
+from skfem import Basis
+from skfem.element import ElementTriP1, ElementTriP2
+from skfem.mesh import MeshTri, MeshTri2
+
+from ..solvers.newton import NewtonSolver
+from ..solvers.stepping import State, bdf_weights
+from .kinetics import Kinetics
+from .transport import TransportProblem
+
+log = logging.getLogger(__name__)
+
+__all__ = ["ALETransport", "probe_matrix", "geometry_nodes"]
+
+#: velocity at the quadrature points (dim, n_elems, n_qp) or a callable of (x, t), x physical
+Velocity = np.ndarray | Callable[[np.ndarray, float], np.ndarray]
+
+
+def geometry_nodes(mesh) -> np.ndarray:
+    """The nodes that carry a mesh's geometry (2, n): vertices (P1) or vertices + edge nodes (P2)."""
+    if isinstance(mesh, MeshTri2):
+        return mesh.doflocs
+    if isinstance(mesh, MeshTri):
+        return mesh.p
+    raise TypeError(f"moving-mesh transport needs a 2D triangle mesh, got {type(mesh).__name__}")
+
+
+def _geometry_element(mesh):
+    return ElementTriP2() if isinstance(mesh, MeshTri2) else ElementTriP1()
+
+
+def probe_matrix(basis: Basis, points: np.ndarray) -> sp.csr_matrix:
+    """Sparse P (n_points × basis.N) with (P @ u)_k = u_h(points[:, k]) [interpolation].
+
+    Works on straight and curved (isoparametric P2) triangle meshes: the element of each point
+    is found on the straight-sided mesh of the same vertices, refined by the inverse of the
+    element map; a point in the sliver between a curved edge and its chord (or just outside the
+    mesh, within round-off) takes the nearest element's extension.
+    """
+    mesh = basis.mesh
+    pts = np.asarray(points, dtype=float)
+    if pts.ndim != 2 or pts.shape[0] != 2:
+        raise ValueError(f"points must have shape (2, n), got {pts.shape}")
+    nv = int(mesh.t.max()) + 1
+    linear = MeshTri(np.ascontiguousarray(mesh.doflocs[:, :nv]), mesh.t)
+    try:
+        cells = np.asarray(linear.element_finder()(*pts))
+    except ValueError:  # some point outside every straight element
+        cells = np.full(pts.shape[1], -1)
+    cells = np.where((cells < 0) | (cells >= mesh.t.shape[1]), -1, cells)
+    lost = np.flatnonzero(cells < 0)
+    if lost.size:
+        from scipy.spatial import cKDTree
+
+        centroids = linear.p[:, linear.t].mean(axis=1)
+        cells[lost] = cKDTree(centroids.T).query(pts[:, lost].T)[1]
+    X = basis.mapping.invF(pts[:, :, None], tind=cells)[:, :, 0]  # reference coordinates
+    elem = basis.elem
+    nloc = len(basis.basis)
+    vals = np.empty((nloc, pts.shape[1]))
+    for i in range(nloc):
+        phi, _ = elem.lbasis(X, i)
+        vals[i] = phi
+    dofs = basis.element_dofs[:, cells]  # (nloc, n_points)
+    rows = np.broadcast_to(np.arange(pts.shape[1]), dofs.shape)
+    return sp.csr_matrix((vals.ravel(), (rows.ravel(), dofs.ravel())), shape=(pts.shape[1], basis.N))
+
+
+@dataclass
+class ALETransport:
+    """Convection–diffusion–uptake of one scalar on a moving mesh (see the module docstring).
+
+    Parameters (those of :class:`~streamer.physics.transport.TransportProblem`, plus)
+    ----------
+    mesh : the reference (undeformed) MeshTri or MeshTri2
+    material : element indices that move with the material (the biofilm): there b − w = 0
+        whatever velocity is given
+    source : f(x, t) [mol m⁻³ s⁻¹] at physical points x (manufactured solutions)
+    """
+
+    mesh: Any
+    order: int = 2
+    diffusivity: float | np.ndarray = 1.0
+    kinetics: Kinetics | None = None
+    reactive: np.ndarray | None = None
+    material: np.ndarray | None = None
+    dirichlet: Mapping[str, Any] = field(default_factory=dict)
+    time_dependent_dirichlet: bool = False
+    source: Callable[[np.ndarray, float], np.ndarray] | None = None
+    supg: bool = True
+    shock_capturing: bool = False
+    solver: str = "auto"
+    intorder: int | None = None
+    tol: float = 1e-9
+    dc_scale: float | None = None
+    timings: dict = field(default_factory=lambda: {"assembly_s": 0.0, "solve_s": 0.0, "steps": 0})
+
+    def __post_init__(self):
+        self.nodes0 = np.array(geometry_nodes(self.mesh), dtype=float)
+        self.n_nodes = self.nodes0.shape[1]
+        self.reference = self.problem_at(np.zeros((2, self.n_nodes)), None)
+        self.ndofs = self.reference.ndofs
+        nel, nqp = self.mesh.t.shape[1], self.reference.basis.X.shape[1]
+        self.qp_shape = (2, nel, nqp)
+        self._mat = np.zeros(nel, dtype=bool)
+        if self.material is not None:
+            self._mat[np.asarray(self.material)] = True
+        self.newton = NewtonSolver(self.solver, tol=self.tol, maxit=20)
+
+    # ------------------------------------------------------------------ configurations
+    @property
+    def reference_quadrature_points(self) -> np.ndarray:
+        """Reference (undeformed) coordinates of the quadrature points (2, n_elems, n_qp) [m]:
+        where fields defined on the reference configuration (the FSI's) are to be sampled."""
+        return np.asarray(self.reference.basis.global_coordinates())
+
+    def deformed_mesh(self, displacement: np.ndarray):
+        """The mesh with its geometry nodes moved by ``displacement`` (2, n_nodes) [m]."""
+        d = np.asarray(displacement, dtype=float).reshape(2, self.n_nodes)
+        return dataclasses.replace(self.mesh, doflocs=self.nodes0 + d)
+
+    def geometry_basis(self, mesh) -> Basis:
+        """The geometry's shape functions on ``mesh`` at the transport's quadrature points."""
+        return Basis(mesh, _geometry_element(self.mesh), intorder=self.intorder or 2 * self.order + 1)
+
+    def problem_at(self, displacement: np.ndarray | Any, convective: np.ndarray | None,
+                   t: float = 0.0) -> TransportProblem:
+        """The stage-3 problem on the configuration ``displacement`` (2, n_nodes) [m] (or an
+        already deformed mesh) with convective velocity (b − w) at its quadrature points (or
+        ``None``)."""
+        t0 = time.perf_counter()
+        src = self.source
+        mesh = displacement if hasattr(displacement, "t") else self.deformed_mesh(displacement)
+        pr = TransportProblem(
+            mesh, order=self.order, diffusivity=self.diffusivity,
+            kinetics=self.kinetics, reactive=self.reactive, velocity=convective, supg=self.supg,
+            dirichlet=self.dirichlet, source=src, solver=self.solver, intorder=self.intorder,
+            time_dependent_dirichlet=self.time_dependent_dirichlet,
+            shock_capturing=self.shock_capturing and convective is not None,
+            dc_scale=self.dc_scale)
+        if hasattr(self, "timings"):
+            self.timings["assembly_s"] += time.perf_counter() - t0
+        return pr
+
+    def split(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(c, d) of a state vector: concentrations (N) and nodal displacement (2, n_nodes)."""
+        return x[: self.ndofs], x[self.ndofs:].reshape(2, self.n_nodes)
+
+    def join(self, c: np.ndarray, displacement: np.ndarray) -> np.ndarray:
+        return np.concatenate([np.asarray(c, float), np.asarray(displacement, float).ravel()])
+
+    @staticmethod
+    def mesh_velocity_at_qp(geometry_basis: Basis, node_velocity: np.ndarray) -> np.ndarray:
+        """The discrete mesh velocity w_h = Σ_j ẋ_j φ_j at the quadrature points
+        (geometry shape functions φ_j of the deformed mesh) [m s⁻¹], shape (2, n_elems, n_qp)."""
+        return np.array([np.asarray(geometry_basis.interpolate(node_velocity[k]))
+                         for k in range(2)])
+
+    def convective_velocity(self, problem_mesh_velocity: np.ndarray, velocity: np.ndarray | None,
+                            ) -> np.ndarray:
+        """b − w at the quadrature points, with b − w = 0 on the material elements."""
+        b = np.zeros(self.qp_shape) if velocity is None else np.asarray(velocity, dtype=float)
+        out = b - problem_mesh_velocity
+        out[:, self._mat, :] = 0.0
+        return out
+
+    # ------------------------------------------------------------------ one step
+    def initial_state(self, c: np.ndarray, displacement: np.ndarray | None = None, t: float = 0.0,
+                      dt: float = 1.0) -> State:
+        d = np.zeros((2, self.n_nodes)) if displacement is None else displacement
+        return State(t, self.join(c, d), dt)
+
+    def step(self, state: State, dt: float, displacement: np.ndarray, velocity: Velocity | None,
+             scheme: str = "bdf2") -> tuple[State, TransportProblem, dict]:
+        """Advance ``state`` by ``dt`` to the configuration ``displacement`` (2, n_nodes) [m] at
+        t + dt, with material velocity ``velocity`` there (array at the quadrature points, or a
+        callable of (x, t) at physical points). Returns (new state, the problem at t + dt, record);
+        raises ``RuntimeError`` if Newton fails."""
+        t_new = state.t + dt
+        d_new = np.asarray(displacement, dtype=float).reshape(2, self.n_nodes)
+        x_guess = self.join(self.split(state.x)[0], d_new)
+        c0, xh = bdf_weights(state, dt, scheme)
+        rate = c0 * x_guess + xh
+        node_velocity = rate[self.ndofs:].reshape(2, self.n_nodes)
+        # the deformed geometry: its quadrature points and the mesh velocity w_h there
+        mesh = self.deformed_mesh(d_new)
+        gb = self.geometry_basis(mesh)
+        w = self.mesh_velocity_at_qp(gb, node_velocity)
+        if callable(velocity):
+            xq = np.asarray(gb.global_coordinates())
+            velocity = np.asarray(velocity(xq, t_new), dtype=float) * np.ones(self.qp_shape)
+        conv = self.convective_velocity(w, velocity)
+        pr = self.problem_at(mesh, conv if np.any(conv) else None, t_new)
+        ch = xh[: self.ndofs]
+        M = pr.mass_matrix()
+        free = pr.free
+        c_guess = self.split(state.x)[0].copy()
+        if state.previous is not None and scheme == "bdf2":  # linear extrapolation
+            c_prev = state.previous[1][: self.ndofs]
+            c_guess = c_guess + (c_guess - c_prev) * dt / (state.t - state.previous[0])
+        ud = pr.dirichlet_values(t_new)
+        c_guess[pr.D_dofs] = ud[pr.D_dofs]
+
+        def fun(c, jac):
+            dcdt = c0 * c + ch
+            r = M @ dcdt + pr.residual(c, t_new, dcdt)
+            J = None
+            if jac:
+                J = (c0 * M + pr.jacobian(c, t_new, dcdt, dcdt_dc=c0)).tocsr()[free][:, free]
+            return r, J
+
+        scale = max(float(np.max(np.abs(ud))) if ud.size else 0.0, float(np.max(np.abs(c_guess))), 1e-300)
+        t0 = time.perf_counter()
+        c, rep = self.newton.solve(fun, c_guess, free, lambda dx, x: float(np.max(np.abs(dx))) / scale)
+        self.timings["solve_s"] += time.perf_counter() - t0
+        self.timings["steps"] += 1
+        if not rep.converged:
+            self.newton.refresh()
+            raise RuntimeError(f"transport step to t = {t_new:.6g} s did not converge: {rep.reason}")
+        new = State(t_new, self.join(c, d_new), dt, state.step + 1, (state.t, state.x))
+        new.info = {"newton_iterations": rep.iterations, "factorizations": rep.factorizations}
+        new.hist = {"c0": c0, "ch": ch, "dcdt": c0 * c + ch}
+        return new, pr, new.info
