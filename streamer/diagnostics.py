@@ -108,7 +108,8 @@ def _p1(mesh):
 
 # ----------------------------------------------------------------------------- Sherwood numbers
 def interface_nodal_flux(problem, c: np.ndarray, interface_facets: np.ndarray,
-                         biofilm_elements: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+                         biofilm_elements: np.ndarray, dcdt: np.ndarray | None = None,
+                         t: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
     """(DOFs, nodal fluxes [mol m⁻¹ s⁻¹]) *into the biofilm* across the fluid–biofilm interface.
 
     Variationally consistent: q_i = r_B,i − r_i, with r the residual of the whole problem and
@@ -116,6 +117,10 @@ def interface_nodal_flux(problem, c: np.ndarray, interface_facets: np.ndarray,
     basis function φ_i. At a converged free interface node r_i = 0 and q_i = r_B,i (what the
     biofilm takes up through φ_i's share of Γ); on a Dirichlet (fixed-concentration) surface
     q_i = −r_F,i, the fluid-side flux. Summed over Γ, q equals the total uptake.
+
+    Unsteady (``dcdt`` [mol m⁻³ s⁻¹], the nodal time derivative): both residuals include their
+    storage term (the biofilm's Galerkin mass; the whole problem's mass with its SUPG part), so
+    q is what enters the biofilm, part of which it stores.
     """
     from skfem import Basis
 
@@ -129,7 +134,10 @@ def interface_nodal_flux(problem, c: np.ndarray, interface_facets: np.ndarray,
         return w["D"] * dot(grad(u), grad(v))
 
     rB = asm(diffusion, bB, D=DB) @ c + problem.reaction(c, jacobian=False)[0]
-    r = problem.residual(c)
+    r = problem.residual(c, t, dcdt)
+    if dcdt is not None:
+        rB = rB + asm(BilinearForm(lambda u, v, w: u * v), bB) @ dcdt
+        r = r + problem.mass_matrix() @ dcdt
     return dofs, rB[dofs] - r[dofs]
 
 
@@ -140,7 +148,8 @@ def facet_mass(problem, facets: np.ndarray) -> "object":
 
 
 def sherwood(problem, c: np.ndarray, surfaces: dict[str, np.ndarray], biofilm_elements: np.ndarray,
-             length: float, diffusivity: float, c_bulk: float) -> dict:
+             length: float, diffusivity: float, c_bulk: float, dcdt: np.ndarray | None = None,
+             t: float = 0.0) -> dict:
     """Local and mean Sherwood numbers on the biofilm surface (paper Eqs. 4–6).
 
     Sh(s) = L0 j(s) / (D (c0 − c(s))), with j the consistent flux density into the biofilm
@@ -152,6 +161,7 @@ def sherwood(problem, c: np.ndarray, surfaces: dict[str, np.ndarray], biofilm_el
     surfaces : name → facet indices (e.g. {"head": Γ_H, "tail": Γ_FSI})
     biofilm_elements : indices of the biofilm elements
     length : L0 [m] (the head diameter d); diffusivity : D [m² s⁻¹]; c_bulk : c0 [mol m⁻³]
+    dcdt : nodal ∂c/∂t of an unsteady solution (the flux then comes from the unsteady residual)
 
     Returns
     -------
@@ -162,7 +172,7 @@ def sherwood(problem, c: np.ndarray, surfaces: dict[str, np.ndarray], biofilm_el
     from scipy.sparse.linalg import spsolve
 
     facets = np.unique(np.concatenate([np.asarray(f) for f in surfaces.values() if len(f)]))
-    dofs, q = interface_nodal_flux(problem, c, facets, biofilm_elements)
+    dofs, q = interface_nodal_flux(problem, c, facets, biofilm_elements, dcdt, t)
     Mg = facet_mass(problem, facets)
     j = spsolve(Mg[dofs][:, dofs].tocsc(), q)
     cs = c[dofs]
@@ -287,7 +297,7 @@ class GlobalBalance:
     diffusive : its diffusive part (residual-based, variationally consistent)
     uptake : what the domain consumes (∫ χ R(c_h), or the flux into a fixed-concentration sink)
     source : ∫ f (manufactured sources; 0 otherwise)
-    imbalance : Σ boundary_flux + source − uptake (inlet − outlet − uptake)
+    imbalance : Σ boundary_flux + source − uptake − storage_rate (inlet − outlet − uptake − dS/dt)
     relative : imbalance / uptake
     divergence_term : −∫ c_h ∇·b_h dx, the part of the imbalance the convective form does not
         conserve (module docstring)
@@ -311,7 +321,8 @@ class GlobalBalance:
 
 def global_balance(problem, c: np.ndarray, velocity: np.ndarray, boundaries: Sequence[str],
                    uptake_total: float | None = None, sink_dofs: np.ndarray | None = None,
-                   velocity_element=None, t: float = 0.0) -> GlobalBalance:
+                   velocity_element=None, t: float = 0.0, dcdt: np.ndarray | None = None,
+                   storage_rate: float = 0.0) -> GlobalBalance:
     """Inlet − outlet − uptake of a steady solution, each a consistent integral (2D).
 
     Parameters
@@ -327,6 +338,9 @@ def global_balance(problem, c: np.ndarray, velocity: np.ndarray, boundaries: Seq
         fixed-concentration surface); their residual is the sink, not a solver error
     velocity_element : the skfem element of ``velocity`` (default ``ElementVector(ElementTriP2())``)
     t : time of the source term
+    dcdt : nodal ∂c/∂t of an unsteady solution: the consistent boundary fluxes then come from
+        the unsteady residual (storage included)
+    storage_rate : d/dt ∫_Ω c dx [mol m⁻¹ s⁻¹], subtracted from the imbalance (unsteady)
 
     Returns
     -------
@@ -336,7 +350,9 @@ def global_balance(problem, c: np.ndarray, velocity: np.ndarray, boundaries: Seq
 
     elem = velocity_element or ElementVector(ElementTriP2())
     mesh = problem.mesh
-    r = problem.residual(c, t)
+    r = problem.residual(c, t, dcdt)
+    if dcdt is not None:
+        r = r + problem.mass_matrix() @ dcdt
     seen = np.zeros(problem.ndofs, dtype=bool)
     conv, diff, total = {}, {}, {}
     for name in boundaries:
@@ -354,7 +370,7 @@ def global_balance(problem, c: np.ndarray, velocity: np.ndarray, boundaries: Seq
         seen[np.asarray(sink_dofs)] = True
     U = uptake(problem, c) if uptake_total is None else float(uptake_total)
     S = float(problem.load(t).sum())
-    imbalance = sum(total.values()) + S - U
+    imbalance = sum(total.values()) + S - U - storage_rate
     vb = problem.basis.with_element(elem)
     g = vb.interpolate(velocity).grad
     div = np.asarray(g[0, 0] + g[1, 1])

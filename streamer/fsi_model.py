@@ -50,6 +50,9 @@ def scene_fingerprint(scene: Scene) -> str:
     keep = {k: d[k] for k in ("geometry", "physics", "boundaries", "materials")}
     n = dict(d["numerics"])
     n.pop("time", None)
+    if d["physics"]["transport"] == "off":  # keys that only the transport reads
+        for k in ("element_order", "supg", "shock_capturing", "transport_mesh"):
+            n.pop(k, None)
     keep["numerics"] = n
     keep["scheme"] = d["numerics"]["time"]["scheme"]
     return hashlib.sha256(json.dumps(keep, sort_keys=True).encode()).hexdigest()[:16]
@@ -205,6 +208,12 @@ class FSIModel:
         out["factorizations_total"] = int(sum(r["factorizations"] for r in series))
         return out
 
+    def steps(self, state: State):
+        """The accepted states from ``state`` to the scene's end time (a generator)."""
+        n = self.scene.numerics
+        yield from time_steps(self.problem, state, n.t_end, n.dt, dt_min=n.dt_min or None,
+                              scheme=n.time_scheme, newton=self.newton())
+
     # ------------------------------------------------------------------ run
     def run(self, quiet: bool = True, observers: Sequence = (), resume: State | None = None,
             series_rows: list[dict] | None = None):
@@ -242,8 +251,7 @@ class FSIModel:
             for o in obs:
                 o.start(state, self)
             try:
-                for state in time_steps(self.problem, state, n.t_end, n.dt, dt_min=n.dt_min or None,
-                                        scheme=n.time_scheme, newton=self.newton()):
+                for state in self.steps(state):
                     for o in obs:
                         if state.step % o.every == 0:
                             o.step(state, self)

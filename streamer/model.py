@@ -188,6 +188,10 @@ def build_model(scene: Scene) -> Model:
     from .fsi_model import build_fsi_model, is_fsi_scene
 
     if is_fsi_scene(scene):  # stage 4a: unsteady flow or an elastic tail
+        if scene.physics.transport == "coupled":  # stage 4b: and the substrate on it
+            from .coupled_model import build_coupled_model
+
+            return build_coupled_model(scene)
         return build_fsi_model(scene)
     if scene.geometry.kind == "channel":
         from .channel import build_channel_model  # stage 3

@@ -151,6 +151,13 @@ SCHEMA: dict[str, Any] = {
                                 doc="refuse a scene whose mesh is estimated (before meshing) to "
                                 "have more elements"),
         },
+        "transport_mesh": {  # stage 4b: the transport's own mesh (the paper's sizes by default)
+            "interface_size": _len(5.0e-6, "coupled transport: size on the biofilm surface"),
+            "biofilm_size": _len(6.67e-6, "coupled transport: size inside the biofilm"),
+            "wake_size": _len(2.0e-5, "coupled transport: size in the wake band"),
+            "wake_length": _len(1.5e-3, "coupled transport: length of the refined wake band"),
+            "far_size": _len(1.0e-4, "coupled transport: far-field size"),
+        },
         "time": {
             "end": _pos(1.0, "s"),
             "dt": _pos(1.0e-2, "s"),
@@ -185,8 +192,12 @@ SCHEMA: dict[str, Any] = {
     },
 }
 
+
+
+#: values the schema names but that are refused until their stage exists
 NOT_YET = {
-    ("physics", "transport"): ("coupled", "moving-mesh transport (stage 4b) is not implemented yet"),
+    ("physics", "transport"): ("replay", "it replays a recorded FSI cycle (stage 4b), which is "
+                               "not implemented yet; expected 'coupled'"),
 }
 
 
@@ -273,6 +284,7 @@ class Numerics:
     newton_tol: float = 1e-6
     min_det: float = 0.05
     kick: float = 0.0
+    transport_mesh: dict = field(default_factory=dict)
 
 
 @dataclass(frozen=True)
@@ -427,9 +439,6 @@ def _cross_checks(d: dict) -> None:
     for (sec, key), (value, why) in NOT_YET.items():
         if d[sec][key] == value:
             raise SceneError(f"{sec}.{key} = {value!r} is not available: {why}")
-    if p["transport"] == "replay":
-        raise SceneError("physics.transport = 'replay' is not available: it replays a recorded "
-                         "FSI cycle (stage 4), which is not implemented yet")
     kind = g["kind"]
     if kind in ("slab", "disk"):
         if p["flow"] != "none":
@@ -494,10 +503,28 @@ def _fsi_checks(d: dict) -> None:
     if p["flow"] == "none" and p["structure"] == "rigid" and p["transport"] == "off":
         raise SceneError("physics: flow = 'none', structure = 'rigid' and transport = 'off' leave "
                          "nothing to solve in a channel")
-    if moving and p["transport"] != "off":
+    if p["transport"] == "coupled" and p["flow"] != "unsteady":
+        raise SceneError(f"physics.transport = 'coupled' is not allowed with flow = {p['flow']!r}: "
+                         "it steps the substrate with an unsteady flow; expected flow = "
+                         "'unsteady' (or transport = 'steady' for the static streamer)")
+    if moving and p["transport"] not in ("off", "coupled"):
         raise SceneError(f"physics.transport = {p['transport']!r} is not available with "
-                         f"flow = {p['flow']!r} and structure = {p['structure']!r}: transport on "
-                         "the moving mesh (stage 4b) is not implemented yet; expected 'off'")
+                         f"flow = {p['flow']!r} and structure = {p['structure']!r}: expected "
+                         "'off' or 'coupled' (substrate on the moving mesh)")
+    if p["transport"] == "coupled" and n["shock_capturing"]:
+        raise SceneError("numerics.shock_capturing = true is not available with transport = "
+                         "'coupled': in time, the crosswind term's regularised limiter makes Newton "
+                         "cycle (stage 4b notes on the site); expected false (SUPG only)")
+    if p["transport"] == "coupled":
+        tm, r = n["transport_mesh"], g["head"]["diameter"] / 2
+        for k in ("interface_size", "biofilm_size"):
+            if tm[k] >= r:
+                raise SceneError(f"numerics.transport_mesh.{k} = {tm[k]!r} is not allowed: it must "
+                                 f"be smaller than the head radius {r:g} m")
+        if tm["far_size"] >= g["channel"]["height"] / 4:
+            raise SceneError(f"numerics.transport_mesh.far_size = {tm['far_size']!r} is not "
+                             "allowed: it must be smaller than a quarter of the channel height "
+                             f"{g['channel']['height']:g} m")
     t = n["time"]
     if p["flow"] == "unsteady" or (p["flow"] == "none" and p["structure"] == "elastic"
                                    and p["dynamics"] == "transient"):
@@ -579,7 +606,8 @@ def _build(d: dict) -> Scene:
             dt_min=n["time"]["dt_min"], checkpoint_interval=n["time"]["checkpoint_interval"],
             output_interval=n["time"]["output_interval"], fsi_start=n["fsi"]["start"],
             mesh_stiffening=n["fsi"]["mesh_stiffening"], newton_tol=n["fsi"]["newton_tol"],
-            min_det=n["fsi"]["min_det"], kick=n["fsi"]["kick"]),
+            min_det=n["fsi"]["min_det"], kick=n["fsi"]["kick"],
+            transport_mesh=dict(n["transport_mesh"])),
         write_fields=d["output"]["fields"],
         write_figures=d["output"]["figures"],
         raw=d,

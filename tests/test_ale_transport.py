@@ -46,7 +46,7 @@ def test_the_mms_sees_a_wrong_mesh_velocity(monkeypatch):
 def test_probe_matrix_interpolates_p2_fields_on_curved_meshes():
     m = MeshTri2.init_circle(3)
     b = Basis(m, ElementTriP2())
-    f = lambda x: 1.0 + 2.0 * x[0] - x[1] + 0.5 * x[0] * x[1]  # noqa: E731
+    f = lambda x: 1.0 + 2.0 * x[0] - x[1] + 0.5 * x[0] * x[1]
     # a field of the reference coordinates, represented exactly by isoparametric P2 only at
     # the nodes: compare with the finite-element interpolant evaluated by skfem itself
     u = f(b.doflocs)

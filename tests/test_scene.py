@@ -71,7 +71,7 @@ BAD = [
       "physics": {"flow": "unsteady", "structure": "elastic", "transport": "off"},
       "numerics": {"time": {"end": 0.1, "dt": 1e-3}}}, ["physics.structure", "tail"]),
     ({"geometry": {"kind": "channel"}, "physics": {"flow": "unsteady", "transport": "steady"},
-      "numerics": {"time": {"end": 0.1, "dt": 1e-3}}}, ["physics.transport", "stage 4b", "'off'"]),
+      "numerics": {"time": {"end": 0.1, "dt": 1e-3}}}, ["physics.transport", "'off'", "'coupled'"]),
     ({"geometry": {"kind": "channel"}, "physics": {"flow": "unsteady", "transport": "off"},
       "numerics": {"fsi": {"start": "moving"}}}, ["numerics.fsi.start", "'rest'"]),
     ({"numerics": {"mesh": {"max_elements": 1.5e6 + 0.5}}}, ["numerics.mesh.max_elements", "an integer"]),

@@ -40,8 +40,9 @@ from __future__ import annotations
 import dataclasses
 import logging
 import time
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
-from typing import Any, Callable, Mapping
+from typing import Any
 
 import numpy as np
 import scipy.sparse as sp
@@ -56,7 +57,7 @@ from .transport import TransportProblem
 
 log = logging.getLogger(__name__)
 
-__all__ = ["ALETransport", "probe_matrix", "geometry_nodes"]
+__all__ = ["ALETransport", "geometry_nodes", "probe_matrix"]
 
 #: velocity at the quadrature points (dim, n_elems, n_qp) or a callable of (x, t), x physical
 Velocity = np.ndarray | Callable[[np.ndarray, float], np.ndarray]
@@ -100,7 +101,7 @@ def probe_matrix(basis: Basis, points: np.ndarray) -> sp.csr_matrix:
 
         centroids = linear.p[:, linear.t].mean(axis=1)
         cells[lost] = cKDTree(centroids.T).query(pts[:, lost].T)[1]
-    X = basis.mapping.invF(pts[:, :, None], tind=cells)[:, :, 0]  # reference coordinates
+    X = _inverse_map(basis.mapping, pts, cells)  # reference coordinates
     elem = basis.elem
     nloc = len(basis.basis)
     vals = np.empty((nloc, pts.shape[1]))
@@ -110,6 +111,22 @@ def probe_matrix(basis: Basis, points: np.ndarray) -> sp.csr_matrix:
     dofs = basis.element_dofs[:, cells]  # (nloc, n_points)
     rows = np.broadcast_to(np.arange(pts.shape[1]), dofs.shape)
     return sp.csr_matrix((vals.ravel(), (rows.ravel(), dofs.ravel())), shape=(pts.shape[1], basis.N))
+
+
+def _inverse_map(mapping, pts: np.ndarray, cells: np.ndarray, maxit: int = 30) -> np.ndarray:
+    """Reference coordinates X (2, n) of physical points ``pts`` in elements ``cells``: Newton
+    on x = F(X), unclipped (a point just outside its element gets the map's extension), to a
+    tolerance relative to the element (10⁻¹² of its size in reference units)."""
+    x = pts[:, :, None]
+    X = np.full(x.shape, 1.0 / 3.0)
+    for _ in range(maxit):
+        dX = np.einsum("ijkl,jkl->ikl", mapping.invDF(X, cells), x - mapping.F(X, cells))
+        X = X + dX
+        if np.max(np.abs(dX)) < 1e-12:
+            break
+    else:
+        log.warning("probe_matrix: the inverse element map stopped at |dX| = %.1e", np.max(np.abs(dX)))
+    return X[:, :, 0]
 
 
 @dataclass
@@ -139,6 +156,8 @@ class ALETransport:
     intorder: int | None = None
     tol: float = 1e-9
     dc_scale: float | None = None
+    #: the shock-capturing limiter's ramp r (see TransportProblem), the same for every step
+    dc_ramp: float = 0.0
     timings: dict = field(default_factory=lambda: {"assembly_s": 0.0, "solve_s": 0.0, "steps": 0})
 
     def __post_init__(self):
@@ -151,6 +170,8 @@ class ALETransport:
         self._mat = np.zeros(nel, dtype=bool)
         if self.material is not None:
             self._mat[np.asarray(self.material)] = True
+        geo = Basis(self.mesh, _geometry_element(self.mesh), quadrature=self.reference.basis.quadrature)
+        self._mat_nodes = np.unique(geo.element_dofs[:, self._mat])
         self.newton = NewtonSolver(self.solver, tol=self.tol, maxit=20)
 
     # ------------------------------------------------------------------ configurations
@@ -183,7 +204,7 @@ class ALETransport:
             dirichlet=self.dirichlet, source=src, solver=self.solver, intorder=self.intorder,
             time_dependent_dirichlet=self.time_dependent_dirichlet,
             shock_capturing=self.shock_capturing and convective is not None,
-            dc_scale=self.dc_scale)
+            dc_scale=self.dc_scale, dc_ramp=self.dc_ramp)
         if hasattr(self, "timings"):
             self.timings["assembly_s"] += time.perf_counter() - t0
         return pr
@@ -202,6 +223,14 @@ class ALETransport:
         return np.array([np.asarray(geometry_basis.interpolate(node_velocity[k]))
                          for k in range(2)])
 
+    def material_frame(self, velocity: np.ndarray, node_velocity: np.ndarray | None) -> np.ndarray:
+        """Nodal velocity with the nodes of the material elements (the biofilm, its surface
+        included) moving with the mesh: there b = w, so b − w = 0 in the biofilm and on its
+        surface (the kinematic condition, exact in the transport's own P2 field)."""
+        out = np.array(velocity, dtype=float)
+        out[:, self._mat_nodes] = 0.0 if node_velocity is None else node_velocity[:, self._mat_nodes]
+        return out
+
     def convective_velocity(self, problem_mesh_velocity: np.ndarray, velocity: np.ndarray | None,
                             ) -> np.ndarray:
         """b − w at the quadrature points, with b − w = 0 on the material elements."""
@@ -219,8 +248,9 @@ class ALETransport:
     def step(self, state: State, dt: float, displacement: np.ndarray, velocity: Velocity | None,
              scheme: str = "bdf2") -> tuple[State, TransportProblem, dict]:
         """Advance ``state`` by ``dt`` to the configuration ``displacement`` (2, n_nodes) [m] at
-        t + dt, with material velocity ``velocity`` there (array at the quadrature points, or a
-        callable of (x, t) at physical points). Returns (new state, the problem at t + dt, record);
+        t + dt, with material velocity ``velocity`` there: its values at the geometry nodes
+        (2, n_nodes), interpolated like the geometry; an array at the quadrature points
+        (2, n_elems, n_qp); or a callable of (x, t) at physical points. Returns (new state, the problem at t + dt, record);
         raises ``RuntimeError`` if Newton fails."""
         t_new = state.t + dt
         d_new = np.asarray(displacement, dtype=float).reshape(2, self.n_nodes)
@@ -228,6 +258,7 @@ class ALETransport:
         c0, xh = bdf_weights(state, dt, scheme)
         rate = c0 * x_guess + xh
         node_velocity = rate[self.ndofs:].reshape(2, self.n_nodes)
+        nodal = None
         # the deformed geometry: its quadrature points and the mesh velocity w_h there
         mesh = self.deformed_mesh(d_new)
         gb = self.geometry_basis(mesh)
@@ -235,6 +266,10 @@ class ALETransport:
         if callable(velocity):
             xq = np.asarray(gb.global_coordinates())
             velocity = np.asarray(velocity(xq, t_new), dtype=float) * np.ones(self.qp_shape)
+        elif velocity is not None and np.shape(velocity) == (2, self.n_nodes):  # nodal values
+            velocity = self.material_frame(velocity, node_velocity)
+            nodal = velocity
+            velocity = self.mesh_velocity_at_qp(gb, velocity)
         conv = self.convective_velocity(w, velocity)
         pr = self.problem_at(mesh, conv if np.any(conv) else None, t_new)
         ch = xh[: self.ndofs]
@@ -265,5 +300,6 @@ class ALETransport:
             raise RuntimeError(f"transport step to t = {t_new:.6g} s did not converge: {rep.reason}")
         new = State(t_new, self.join(c, d_new), dt, state.step + 1, (state.t, state.x))
         new.info = {"newton_iterations": rep.iterations, "factorizations": rep.factorizations}
-        new.hist = {"c0": c0, "ch": ch, "dcdt": c0 * c + ch}
+        new.hist = {"c0": c0, "ch": ch, "dcdt": c0 * c + ch, "node_velocity": node_velocity,
+                    "velocity_nodes": nodal}
         return new, pr, new.info

@@ -49,24 +49,35 @@ class State:
     #: the time-derivative weights this state was computed with (for unsteady residual
     #: diagnostics such as forces); derived data, not checkpointed
     hist: dict | None = field(default=None, repr=False)
+    #: states of problems stepped alongside (stage 4b: the transport), checkpointed with this one
+    aux: dict[str, "State"] = field(default_factory=dict)
 
     def copy(self) -> "State":
         return State(self.t, self.x.copy(), self.dt, self.step,
                      None if self.previous is None else (self.previous[0], self.previous[1].copy()),
-                     copy.deepcopy(self.info))
+                     copy.deepcopy(self.info), aux={k: v.copy() for k, v in self.aux.items()})
 
-    def to_arrays(self) -> dict[str, np.ndarray]:
+    def to_arrays(self, prefix: str = "") -> dict[str, np.ndarray]:
         """Plain arrays for a checkpoint (``np.savez``)."""
         out = {"t": np.array(self.t), "x": self.x, "dt": np.array(self.dt), "step": np.array(self.step)}
         if self.previous is not None:
             out["t_prev"] = np.array(self.previous[0])
             out["x_prev"] = self.previous[1]
+        out = {prefix + k: v for k, v in out.items()}
+        if self.aux:
+            out[prefix + "aux_names"] = np.array(sorted(self.aux))
+            for name, sub in self.aux.items():
+                out.update(sub.to_arrays(f"{prefix}aux.{name}."))
         return out
 
     @classmethod
-    def from_arrays(cls, a: Any) -> "State":
-        prev = (float(a["t_prev"]), np.array(a["x_prev"])) if "x_prev" in a else None
-        return cls(float(a["t"]), np.array(a["x"]), float(a["dt"]), int(a["step"]), prev)
+    def from_arrays(cls, a: Any, prefix: str = "") -> "State":
+        p = prefix
+        prev = (float(a[p + "t_prev"]), np.array(a[p + "x_prev"])) if p + "x_prev" in a else None
+        out = cls(float(a[p + "t"]), np.array(a[p + "x"]), float(a[p + "dt"]), int(a[p + "step"]), prev)
+        if p + "aux_names" in a:
+            out.aux = {str(n): cls.from_arrays(a, f"{p}aux.{n}.") for n in a[p + "aux_names"]}
+        return out
 
 
 class StepFailure(RuntimeError):
