@@ -139,7 +139,8 @@ def write_run(result, out: Path) -> list[Path]:
 def fsi_observers(scene, out: Path, quiet: bool = True, series_rows=None) -> list:
     """The observers of a time-stepping run writing into ``out``: ``series.csv`` (every step),
     ``checkpoint.npz`` (every ``numerics.time.checkpoint_interval``, default end/20),
-    ``fields.pvd`` + VTU (every ``numerics.time.output_interval``, if set), a progress bar, and
+    ``fields.pvd`` + VTU (every ``numerics.time.output_interval``, if set), ``cycle.npz`` (the
+    last period, if ``numerics.replay.record_window`` is set), a progress bar, and
     SIGTERM handling (a killed run still writes its summary)."""
     from .fsi_model import scene_fingerprint
     from .observers import (CheckpointObserver, FieldSeriesObserver, ProgressObserver, SeriesObserver,
@@ -151,6 +152,10 @@ def fsi_observers(scene, out: Path, quiet: bool = True, series_rows=None) -> lis
                                       scene_fingerprint(scene), series)]
     if n.output_interval > 0 and scene.write_fields:
         obs.append(FieldSeriesObserver(Path(out) / "fields", n.output_interval))
+    if n.replay.get("record_window", 0) > 0 and scene.physics.transport != "replay":
+        from .replay import CycleRecorder
+
+        obs.append(CycleRecorder(out, n.replay["record_window"], scene))
     obs.append(ProgressObserver(n.t_end, f"{scene.name}: time", quiet))
     obs.append(TerminationObserver())
     return obs

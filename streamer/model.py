@@ -192,6 +192,10 @@ def build_model(scene: Scene) -> Model:
             from .coupled_model import build_coupled_model
 
             return build_coupled_model(scene)
+        if scene.physics.transport == "replay":  # stage 4b: driven by a recorded cycle
+            from .replay import build_replay_model
+
+            return build_replay_model(scene)
         return build_fsi_model(scene)
     if scene.geometry.kind == "channel":
         from .channel import build_channel_model  # stage 3

@@ -151,6 +151,16 @@ SCHEMA: dict[str, Any] = {
                                 doc="refuse a scene whose mesh is estimated (before meshing) to "
                                 "have more elements"),
         },
+        "replay": {  # stage 4b: record an FSI limit cycle, replay it for the transport
+            "record_window": Key("float", 0.0, minimum=0.0, exclusive=False, unit="s",
+                                 doc="unsteady FSI run: keep the states of the last this many "
+                                 "seconds and write cycle.npz (one period) at the end (0: none); "
+                                 "at least two periods"),
+            "source": Key("str", "", doc="transport = 'replay': the folder of the FSI run whose "
+                          "cycle.npz drives the transport"),
+            "cache": Key("bool", True, doc="transport = 'replay': keep each phase's assembled "
+                         "problem and factorisation"),
+        },
         "transport_mesh": {  # stage 4b: the transport's own mesh (the paper's sizes by default)
             "interface_size": _len(5.0e-6, "coupled transport: size on the biofilm surface"),
             "biofilm_size": _len(6.67e-6, "coupled transport: size inside the biofilm"),
@@ -195,10 +205,7 @@ SCHEMA: dict[str, Any] = {
 
 
 #: values the schema names but that are refused until their stage exists
-NOT_YET = {
-    ("physics", "transport"): ("replay", "it replays a recorded FSI cycle (stage 4b), which is "
-                               "not implemented yet; expected 'coupled'"),
-}
+NOT_YET: dict = {}
 
 
 # ----------------------------------------------------------------------------- dataclasses
@@ -285,6 +292,7 @@ class Numerics:
     min_det: float = 0.05
     kick: float = 0.0
     transport_mesh: dict = field(default_factory=dict)
+    replay: dict = field(default_factory=dict)
 
 
 @dataclass(frozen=True)
@@ -446,6 +454,10 @@ def _cross_checks(d: dict) -> None:
                              f"{kind!r}: a {kind} is a biofilm in well-mixed liquid; expected 'none'")
         if p["transport"] == "off":
             raise SceneError(f"physics.transport = 'off' leaves nothing to solve for geometry.kind = {kind!r}")
+        if p["transport"] in ("coupled", "replay"):
+            raise SceneError(f"physics.transport = {p['transport']!r} is not allowed for "
+                             f"geometry.kind = {kind!r}: it is the substrate on the moving streamer; "
+                             "expected 'steady' or 'transient'")
         if p["structure"] != "rigid":
             raise SceneError(f"physics.structure = {p['structure']!r} is not allowed for "
                              f"geometry.kind = {kind!r}: only a channel streamer's tail can move; "
@@ -503,19 +515,23 @@ def _fsi_checks(d: dict) -> None:
     if p["flow"] == "none" and p["structure"] == "rigid" and p["transport"] == "off":
         raise SceneError("physics: flow = 'none', structure = 'rigid' and transport = 'off' leave "
                          "nothing to solve in a channel")
-    if p["transport"] == "coupled" and p["flow"] != "unsteady":
-        raise SceneError(f"physics.transport = 'coupled' is not allowed with flow = {p['flow']!r}: "
-                         "it steps the substrate with an unsteady flow; expected flow = "
-                         "'unsteady' (or transport = 'steady' for the static streamer)")
-    if moving and p["transport"] not in ("off", "coupled"):
+    if p["transport"] in ("coupled", "replay") and p["flow"] != "unsteady":
+        raise SceneError(f"physics.transport = {p['transport']!r} is not allowed with flow = "
+                         f"{p['flow']!r}: it steps the substrate with an unsteady flow; expected "
+                         "flow = 'unsteady' (or transport = 'steady' for the static streamer)")
+    if moving and p["transport"] not in ("off", "coupled", "replay"):
         raise SceneError(f"physics.transport = {p['transport']!r} is not available with "
                          f"flow = {p['flow']!r} and structure = {p['structure']!r}: expected "
-                         "'off' or 'coupled' (substrate on the moving mesh)")
-    if p["transport"] == "coupled" and n["shock_capturing"]:
-        raise SceneError("numerics.shock_capturing = true is not available with transport = "
-                         "'coupled': in time, the crosswind term's regularised limiter makes Newton "
-                         "cycle (stage 4b notes on the site); expected false (SUPG only)")
-    if p["transport"] == "coupled":
+                         "'off', 'coupled' or 'replay' (substrate on the moving mesh)")
+    if p["transport"] in ("coupled", "replay") and n["shock_capturing"]:
+        raise SceneError(f"numerics.shock_capturing = true is not available with transport = "
+                         f"{p['transport']!r}: in time, the crosswind term's regularised limiter "
+                         "makes Newton cycle (stage 4b notes on the site); expected false (SUPG only)")
+    if p["transport"] == "replay" and not n["replay"]["source"]:
+        raise SceneError("numerics.replay.source = '' is not allowed with transport = 'replay': "
+                         "expected the folder of an FSI run recorded with "
+                         "numerics.replay.record_window > 0")
+    if p["transport"] in ("coupled", "replay"):
         tm, r = n["transport_mesh"], g["head"]["diameter"] / 2
         for k in ("interface_size", "biofilm_size"):
             if tm[k] >= r:
@@ -607,7 +623,7 @@ def _build(d: dict) -> Scene:
             output_interval=n["time"]["output_interval"], fsi_start=n["fsi"]["start"],
             mesh_stiffening=n["fsi"]["mesh_stiffening"], newton_tol=n["fsi"]["newton_tol"],
             min_det=n["fsi"]["min_det"], kick=n["fsi"]["kick"],
-            transport_mesh=dict(n["transport_mesh"])),
+            transport_mesh=dict(n["transport_mesh"]), replay=dict(n["replay"])),
         write_fields=d["output"]["fields"],
         write_figures=d["output"]["figures"],
         raw=d,

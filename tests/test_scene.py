@@ -52,7 +52,7 @@ BAD = [
      ["geometry.head.center", "pair of numbers"]),
     ({"geometry": {"kind": "channel"}, "physics": {"flow": "none"}}, ["physics.flow", "'steady'"]),
     ({"materials": {"substrate": 3}}, ["materials.substrate", "must be a table"]),
-    ({"physics": {"transport": "replay"}}, ["physics.transport", "replay", "not available"]),
+    ({"physics": {"transport": "replay"}}, ["physics.transport", "replay", "'steady' or 'transient'"]),
     ({"numerics": {"mesh": {"max_elements": 0}}}, ["numerics.mesh.max_elements", "> 0"]),
     # stage 4a: the elastic tail and unsteady flow
     ({"materials": {"biofilm": {"youngs_modulus": 0.0}}}, ["materials.biofilm.youngs_modulus", "> 0"]),

@@ -173,6 +173,7 @@ class ALETransport:
         geo = Basis(self.mesh, _geometry_element(self.mesh), quadrature=self.reference.basis.quadrature)
         self._mat_nodes = np.unique(geo.element_dofs[:, self._mat])
         self.newton = NewtonSolver(self.solver, tol=self.tol, maxit=20)
+        self._cache: dict = {}
 
     # ------------------------------------------------------------------ configurations
     @property
@@ -240,26 +241,9 @@ class ALETransport:
         return out
 
     # ------------------------------------------------------------------ one step
-    def initial_state(self, c: np.ndarray, displacement: np.ndarray | None = None, t: float = 0.0,
-                      dt: float = 1.0) -> State:
-        d = np.zeros((2, self.n_nodes)) if displacement is None else displacement
-        return State(t, self.join(c, d), dt)
-
-    def step(self, state: State, dt: float, displacement: np.ndarray, velocity: Velocity | None,
-             scheme: str = "bdf2") -> tuple[State, TransportProblem, dict]:
-        """Advance ``state`` by ``dt`` to the configuration ``displacement`` (2, n_nodes) [m] at
-        t + dt, with material velocity ``velocity`` there: its values at the geometry nodes
-        (2, n_nodes), interpolated like the geometry; an array at the quadrature points
-        (2, n_elems, n_qp); or a callable of (x, t) at physical points. Returns (new state, the problem at t + dt, record);
-        raises ``RuntimeError`` if Newton fails."""
-        t_new = state.t + dt
-        d_new = np.asarray(displacement, dtype=float).reshape(2, self.n_nodes)
-        x_guess = self.join(self.split(state.x)[0], d_new)
-        c0, xh = bdf_weights(state, dt, scheme)
-        rate = c0 * x_guess + xh
-        node_velocity = rate[self.ndofs:].reshape(2, self.n_nodes)
+    def _configuration(self, d_new, velocity, node_velocity, t_new):
+        """(problem at t_new, effective nodal velocity or None) on the configuration d_new."""
         nodal = None
-        # the deformed geometry: its quadrature points and the mesh velocity w_h there
         mesh = self.deformed_mesh(d_new)
         gb = self.geometry_basis(mesh)
         w = self.mesh_velocity_at_qp(gb, node_velocity)
@@ -272,6 +256,46 @@ class ALETransport:
             velocity = self.mesh_velocity_at_qp(gb, velocity)
         conv = self.convective_velocity(w, velocity)
         pr = self.problem_at(mesh, conv if np.any(conv) else None, t_new)
+        return pr, nodal
+
+    def clear_cache(self) -> None:
+        """Forget the problems kept by ``cache_key``."""
+        self._cache.clear()
+
+    def initial_state(self, c: np.ndarray, displacement: np.ndarray | None = None, t: float = 0.0,
+                      dt: float = 1.0) -> State:
+        d = np.zeros((2, self.n_nodes)) if displacement is None else displacement
+        return State(t, self.join(c, d), dt)
+
+    def step(self, state: State, dt: float, displacement: np.ndarray, velocity: Velocity | None,
+             scheme: str = "bdf2", cache_key: Any = None, newton: NewtonSolver | None = None,
+             ) -> tuple[State, TransportProblem, dict]:
+        """Advance ``state`` by ``dt`` to the configuration ``displacement`` (2, n_nodes) [m] at
+        t + dt, with material velocity ``velocity`` there: its values at the geometry nodes
+        (2, n_nodes), interpolated like the geometry; an array at the quadrature points
+        (2, n_elems, n_qp); or a callable of (x, t) at physical points. Returns (new state, the
+        problem at t + dt, record); raises ``RuntimeError`` if Newton fails.
+
+        ``cache_key``: the configuration, velocity and step size are those of an earlier step
+        with the same key (a replayed cycle's phase): its assembled problem is reused.
+        ``newton``: the Newton solver to use (a replay keeps one per phase, with its
+        factorisation); default the transport's own.
+        """
+        t_new = state.t + dt
+        d_new = np.asarray(displacement, dtype=float).reshape(2, self.n_nodes)
+        x_guess = self.join(self.split(state.x)[0], d_new)
+        c0, xh = bdf_weights(state, dt, scheme)
+        rate = c0 * x_guess + xh
+        node_velocity = rate[self.ndofs:].reshape(2, self.n_nodes)
+        nodal = None
+        cached = self._cache.get(cache_key) if cache_key is not None else None
+        if cached is not None:
+            pr, nodal = cached
+        else:
+            pr, nodal = self._configuration(d_new, velocity, node_velocity, t_new)
+            if cache_key is not None:
+                self._cache[cache_key] = (pr, nodal)
+        newton = newton or self.newton
         ch = xh[: self.ndofs]
         M = pr.mass_matrix()
         free = pr.free
@@ -292,11 +316,11 @@ class ALETransport:
 
         scale = max(float(np.max(np.abs(ud))) if ud.size else 0.0, float(np.max(np.abs(c_guess))), 1e-300)
         t0 = time.perf_counter()
-        c, rep = self.newton.solve(fun, c_guess, free, lambda dx, x: float(np.max(np.abs(dx))) / scale)
+        c, rep = newton.solve(fun, c_guess, free, lambda dx, x: float(np.max(np.abs(dx))) / scale)
         self.timings["solve_s"] += time.perf_counter() - t0
         self.timings["steps"] += 1
         if not rep.converged:
-            self.newton.refresh()
+            newton.refresh()
             raise RuntimeError(f"transport step to t = {t_new:.6g} s did not converge: {rep.reason}")
         new = State(t_new, self.join(c, d_new), dt, state.step + 1, (state.t, state.x))
         new.info = {"newton_iterations": rep.iterations, "factorizations": rep.factorizations}

@@ -1,0 +1,84 @@
+"""Stage 4b: record an FSI cycle, replay it for the transport (streamer.replay), coarse meshes."""
+
+import csv
+import json
+
+import numpy as np
+import pytest
+
+from streamer.cli import main
+from streamer.replay import load_cycle
+
+FSI = ["numerics.mesh.interface_size=6e-5", "numerics.mesh.biofilm_size=6e-5",
+       "numerics.mesh.wake_size=1.2e-4", "numerics.mesh.far_size=3e-4", "numerics.time.dt=2e-4",
+       "numerics.fsi.kick=0.1"]
+TRANSPORT = ["numerics.transport_mesh.interface_size=4e-5", "numerics.transport_mesh.biofilm_size=4e-5",
+             "numerics.transport_mesh.wake_size=8e-5", "numerics.transport_mesh.far_size=3e-4"]
+
+
+def _args(keys):
+    return [a for kv in keys for a in ("--set", kv)]
+
+
+@pytest.fixture(scope="module")
+def recording(tmp_path_factory):
+    """A kicked tail on a coarse mesh, 9 ms recorded (the tail's free vibration, ≈ 4 ms period:
+    not a limit cycle, which the recording must say)."""
+    out = tmp_path_factory.mktemp("fsi") / "run"
+    assert main(["run", "standard", "--quiet", "--out", str(out), "--set", "numerics.time.end=0.009",
+                 "--set", "numerics.replay.record_window=0.009"] + _args(FSI)) == 0
+    return out
+
+
+def test_recording_writes_one_period_and_says_how_periodic(recording):
+    cyc = load_cycle(recording)
+    rows = list(csv.DictReader(open(recording / "series.csv")))
+    t = np.array([float(r["t"]) for r in rows])
+    assert 2 * cyc.period <= t[-1] - t[0] + 1e-12
+    assert cyc.phases == round(cyc.period / 2e-4) and cyc.dt == pytest.approx(cyc.period / cyc.phases)
+    assert cyc.t0 == pytest.approx(t[-1] - cyc.period)
+    # the kicked tail's vibration drifts and decays: the defect is large, and reported as such
+    assert cyc.defect["u"] > 0.05 and cyc.defect["tip_vy_periodic"] is False
+    # phase 0 is the state recorded at t0 (interpolated between the two steps around it)
+    s = json.loads((recording / "summary.json").read_text())
+    assert s["results"]["t_final"] == pytest.approx(t[-1])
+
+
+def test_replay_runs_with_kept_phases(recording, tmp_path):
+    out = tmp_path / "replay"
+    assert main(["run", "standard", "--quiet", "--out", str(out), "--set", "physics.transport=replay",
+                 "--set", f"numerics.replay.source={recording}", "--set", "numerics.time.end=0.006"]
+                + _args(FSI + TRANSPORT)) == 0
+    s = json.loads((out / "summary.json").read_text())
+    r = s["results"]
+    cyc = load_cycle(recording)
+    steps = int(np.ceil(0.006 / cyc.dt - 1e-9))
+    assert r["replay"]["phases"] == cyc.phases
+    assert r["replay"]["cached_phases"] == cyc.phases  # more than one period: every phase kept
+    rows = list(csv.DictReader(open(out / "series.csv")))
+    assert len(rows) == steps + 1
+    sh = np.array([float(x["Sh_mean"]) for x in rows])
+    assert np.all(np.isfinite(sh)) and r["Sh_mean_0"] == pytest.approx(sh[0])
+    # the replayed tip is the recording's: phase k mod n
+    uy = np.array([float(x["tip_uy"]) for x in rows])
+    assert uy[cyc.phases + 1] == pytest.approx(uy[1], rel=1e-12, abs=1e-15)
+    assert "replay:fsi-cycle" in s["components"] and not any(c.startswith("flow:") for c in s["components"])
+
+
+def test_replay_of_another_scene_is_refused(recording, tmp_path, capsys):
+    out = tmp_path / "other"
+    code = main(["run", "standard", "--quiet", "--out", str(out), "--set", "physics.transport=replay",
+                 "--set", f"numerics.replay.source={recording}", "--set", "numerics.time.end=0.002",
+                 "--set", "materials.biofilm.youngs_modulus=1000"] + _args(FSI + TRANSPORT))
+    assert code == 2
+    err = capsys.readouterr().err
+    assert "materials.biofilm.youngs_modulus" in err and "recorded" in err
+    assert not out.exists()
+
+
+def test_replay_without_a_recording_is_refused(tmp_path, capsys):
+    code = main(["run", "standard", "--quiet", "--out", str(tmp_path / "x"), "--set",
+                 "physics.transport=replay", "--set", f"numerics.replay.source={tmp_path}",
+                 "--set", "numerics.time.end=0.002"] + _args(FSI + TRANSPORT))
+    assert code == 2
+    assert "cycle.npz" in capsys.readouterr().err
