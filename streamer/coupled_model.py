@@ -49,8 +49,8 @@ OUTER_BOUNDARIES = ("inlet", "outlet", "bottom", "top")
 
 def transport_mesh(scene: Scene):
     """The transport's reference mesh: the channel geometry at ``numerics.transport_mesh`` sizes."""
-    from .geometry import build_mesh
     from .channel import geometry_of
+    from .geometry import build_mesh
 
     t = scene.numerics.transport_mesh
     return build_mesh(geometry_of(scene), interface_size=t["interface_size"],

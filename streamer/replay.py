@@ -43,7 +43,7 @@ from .solvers.stepping import State, StepFailure
 
 log = logging.getLogger(__name__)
 
-__all__ = ["CycleRecorder", "Cycle", "load_cycle", "motion_definition", "ReplayModel", "build_replay_model"]
+__all__ = ["Cycle", "CycleRecorder", "ReplayModel", "build_replay_model", "load_cycle", "motion_definition"]
 
 CYCLE_FILE = "cycle.npz"
 

@@ -132,7 +132,7 @@ def constant_check(n: int = 8, dt: float = 0.05, steps: int = 10, curved: bool =
 
 
 def main() -> None:
-    logging.basicConfig(level=logging.INFO)
+    logging.basicConfig(level=logging.WARNING)
     out = {"motion": {"amplitude": Motion().amplitude, "period": Motion().period},
            "studies": [space_study(1), space_study(2), time_study()],
            "constant_max_error": constant_check()}
