@@ -66,6 +66,8 @@ class CoupledModel(FSIModel):
     transport: ALETransport | None = None
     _problem_now: Any = field(default=None, repr=False)
     _storage: list = field(default_factory=list, repr=False)
+    surface_snapshot: dict = field(default_factory=dict, repr=False)
+    surface_geometry: dict | None = field(default=None, repr=False)
 
     def __post_init__(self):
         super().__post_init__()
@@ -159,6 +161,22 @@ class CoupledModel(FSIModel):
             yield new
 
     # ------------------------------------------------------------------ diagnostics
+    def _surface_geometry(self, dofs: np.ndarray) -> dict:
+        """Reference arc length s, position and surface of the surface nodes (Fig. 5's axis)."""
+        from .diagnostics import perimeter_coordinate
+
+        g = self.scene.geometry
+        X = self.transport.reference.basis.doflocs[:, dofs]
+        facets = np.concatenate(list(self._surfaces.values()))
+        start = np.array([g.head_center[0] - g.head_diameter / 2, g.head_center[1]])
+        s = perimeter_coordinate(self.tmesh, facets, X, start)
+        tail_dofs = self.transport.reference.basis.get_dofs(self._surfaces["tail"]).all() \
+            if "tail" in self._surfaces else np.zeros(0, int)
+        return {"s": s, "x": X[0], "y": X[1], "on_tail": np.isin(dofs, tail_dofs),
+                "head_diameter": np.array(g.head_diameter),
+                "diffusivity": np.array(self.scene.materials.diffusivity),
+                "c0": np.array(self.scene.materials.inlet_concentration)}
+
     def _transport_row(self, state: State) -> dict:
         sc, m = self.scene, self.scene.materials
         tr = self.transport
@@ -175,6 +193,9 @@ class CoupledModel(FSIModel):
         dcdt = None if sub.hist is None else sub.hist["dcdt"]
         sh = sherwood(pr, c, self._surfaces, self.biofilm, sc.geometry.head_diameter, m.diffusivity,
                       m.inlet_concentration, dcdt=dcdt, t=state.t)
+        self.surface_snapshot = {"t": state.t, "Sh": sh["Sh"], "c": sh["c_surface"]}
+        if self.surface_geometry is None:
+            self.surface_geometry = self._surface_geometry(sh["dofs"])
         row = {"Sh_mean": sh["Sh_mean"], "Sh_head": sh.get("Sh_head", math.nan),
                "Sh_tail": sh.get("Sh_tail", math.nan), "interface_flux": sh["uptake_interface"],
                "uptake": uptake(pr, c), "c_min_relative": float(np.min(c)) / m.inlet_concentration,

@@ -156,6 +156,10 @@ def fsi_observers(scene, out: Path, quiet: bool = True, series_rows=None) -> lis
         from .replay import CycleRecorder
 
         obs.append(CycleRecorder(out, n.replay["record_window"], scene))
+    if scene.physics.transport in ("coupled", "replay"):
+        from .observers import SurfaceSeriesObserver
+
+        obs.append(SurfaceSeriesObserver(out, n.checkpoint_interval or n.t_end / 20))
     obs.append(ProgressObserver(n.t_end, f"{scene.name}: time", quiet))
     obs.append(TerminationObserver())
     return obs

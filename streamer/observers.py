@@ -218,6 +218,65 @@ class FieldSeriesObserver(IntervalObserver):
             self.write(state, model)
 
 
+class SurfaceSeriesObserver(Observer):
+    """Stage 4b: the local Sherwood number and surface concentration on the biofilm surface after
+    every step, ``surface.npz`` in ``folder`` (float32): ``s`` [m], the arc length of each
+    surface node on the reference (undeformed) streamer from the front stagnation point over the
+    top of the head to the tip (the paper's Fig. 5 coordinate; it follows the material point),
+    ``t`` [s], ``Sh`` and ``c`` (n_times × n_nodes), the nodes' reference ``x``, ``y`` [m] and
+    which surface each is on. Written at every checkpoint interval and at the end."""
+
+    def __init__(self, folder, interval: float):
+        from pathlib import Path
+
+        self.folder = Path(folder)
+        self.interval = interval
+        self.t: list[float] = []
+        self.rows: list[tuple[np.ndarray, np.ndarray]] = []
+        self._next = None
+
+    def _record(self, model):
+        snap = getattr(model, "surface_snapshot", None)
+        if snap is None or not snap:
+            return
+        self.t.append(float(snap["t"]))
+        self.rows.append((snap["Sh"].astype(np.float32), snap["c"].astype(np.float32)))
+
+    def start(self, state, model):
+        old = self.folder / "surface.npz"
+        if old.exists() and state.step > 0:  # a resumed run keeps what was recorded before
+            with np.load(old) as a:
+                keep = a["t"] <= state.t + 1e-12
+                self.t = [float(x) for x in a["t"][keep]]
+                self.rows = list(zip(a["Sh"][keep], a["c"][keep]))
+        if state.step == 0:
+            self._record(model)
+        self._next = state.t + self.interval
+
+    def step(self, state, model):
+        self._record(model)
+        if state.t >= self._next - 1e-12:
+            self.write(model)
+            self._next = state.t + self.interval
+
+    def finish(self, state, model, error=None):
+        self.write(model)
+
+    def write(self, model):
+        import os
+        import tempfile
+
+        geo = getattr(model, "surface_geometry", None)
+        if geo is None or not self.rows:
+            return
+        self.folder.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(dir=self.folder, prefix=".surface.", suffix=".npz")
+        os.close(fd)
+        np.savez(tmp, t=np.array(self.t), Sh=np.array([r[0] for r in self.rows]),
+                 c=np.array([r[1] for r in self.rows]), **geo)
+        os.replace(tmp, self.folder / "surface.npz")
+
+
 def load_checkpoint(folder) -> tuple[object, str, list[dict]]:
     """(State, fingerprint, series rows) from ``folder/checkpoint.npz``."""
     import json

@@ -47,6 +47,12 @@ def test_coupled_run_records_sherwood_and_resumes_exactly(tmp_path):
         y = np.array([float(r[key]) for r in rows[1]])
         assert np.all(np.isfinite(x))
         assert np.abs(x - y).max() <= 1e-7 * np.abs(x).max(), key
+    # local Sh(s, t) on the surface, every step, kept across the resume
+    surf = [np.load(f / "surface.npz") for f in (straight, part)]
+    np.testing.assert_allclose(surf[0]["t"], [float(r["t"]) for r in rows[0]], rtol=1e-12)
+    np.testing.assert_allclose(surf[1]["t"], surf[0]["t"], rtol=1e-12)
+    assert surf[0]["Sh"].shape == (5, surf[0]["s"].size) and np.all(np.diff(np.sort(surf[0]["s"])) >= 0)
+    np.testing.assert_allclose(surf[1]["Sh"], surf[0]["Sh"], rtol=1e-5)
     s = json.loads((straight / "summary.json").read_text())
     r = s["results"]
     assert "transport:ale" in s["components"] and s["unknowns"]["concentration"] > 0
