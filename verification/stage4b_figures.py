@@ -1,0 +1,176 @@
+"""Stage 4b: the paper's Figs. 3–5 and its mass-transfer numbers from a coupled or replay run.
+
+    python -m verification.stage4b_figures RUN_DIR [--out DIR]
+
+Reads ``series.csv`` (Sh̄, Sh̄_tail, Sh̄_head, tip motion every step) and ``surface.npz`` (local
+Sh(s, t), c(s, t)) of a run with ``physics.transport = "coupled"`` or ``"replay"`` and writes
+
+* ``fig3.png`` — Sh̄(t), Sh̄_tail(t) and the tip's transverse displacement from the static start;
+* ``fig4.png`` — the last two tip periods: tip position, tip velocity and Sh̄;
+* ``fig5.png`` — local Sh(s) and c(s)/c0 on the surface, static (t = 0) against the moving
+  streamer's average over the last tip period (with its range), and the relative increase;
+* ``numbers.json`` — the paper's numbers from this run: Sh̄₀, the largest Sh̄, the last-period mean
+  and its enhancement, the same for the tail, the ratio of the Sh̄ frequency to the tip's, the tip
+  phase at which Sh̄ peaks (0 = an extreme position, 0.5 = mid-stroke), the tail Sh plateau.
+
+Each number says over which window it was taken; a run that has not reached its quasi-steady
+state gives the values of its window, and ``numbers.json`` says whether the tip motion is periodic.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+from pathlib import Path
+
+import numpy as np
+
+from streamer.signals import periodic_stats
+
+
+def _series(run: Path) -> dict[str, np.ndarray]:
+    rows = list(csv.DictReader(open(run / "series.csv")))
+    return {k: np.array([float(r[k]) for r in rows]) for k in rows[0]}
+
+
+def _dominant_frequency(t: np.ndarray, y: np.ndarray) -> float:
+    """The strongest frequency of y(t) (uniform resampling + FFT, mean removed) [Hz]."""
+    tt = np.linspace(t[0], t[-1], len(t))
+    yy = np.interp(tt, t, y) - np.mean(y)
+    spec = np.abs(np.fft.rfft(yy * np.hanning(len(yy))))
+    f = np.fft.rfftfreq(len(yy), tt[1] - tt[0])
+    return float(f[1:][np.argmax(spec[1:])])
+
+
+def numbers(run: Path) -> dict:
+    s = _series(run)
+    t = s["t"]
+    out: dict = {"run": str(run), "t_end": float(t[-1]), "Sh_mean_0": float(s["Sh_mean"][0]),
+                 "Sh_tail_0": float(s["Sh_tail"][0]), "Sh_head_0": float(s["Sh_head"][0])}
+    tip = periodic_stats(t, s["tip_uy"])
+    out["tip"] = {k: tip.get(k) for k in ("mean", "amplitude", "frequency", "periodic")}
+    f_tip = tip.get("frequency") or np.nan
+    T = 1.0 / f_tip if f_tip and np.isfinite(f_tip) else (t[-1] - t[0]) / 4
+    last = t >= t[-1] - T - 1e-12
+    out["window_s"] = [float(t[last][0]), float(t[-1])]
+    for k in ("Sh_mean", "Sh_tail", "Sh_head"):
+        y = s[k]
+        m = float(np.mean(y[last]))
+        out[k] = {"max": float(np.max(y[1:])), "last_period_mean": m,
+                  "last_period_amplitude": float(0.5 * np.ptp(y[last])),
+                  "enhancement_of_mean": m / y[0] - 1.0, "enhancement_of_max": float(np.max(y[1:])) / y[0] - 1.0}
+    two = t >= t[-1] - 2 * T - 1e-12
+    if two.sum() > 8:
+        f_sh = _dominant_frequency(t[two], s["Sh_mean"][two])
+        out["Sh_frequency_over_tip_frequency"] = f_sh / f_tip if np.isfinite(f_tip) else None
+        # tip phase at the Sh̄ maxima: |v_tip| / max |v_tip| there (1 = mid-stroke, 0 = extreme)
+        y = s["Sh_mean"][two]
+        v = np.abs(s["tip_vy"][two])
+        peaks = [i for i in range(1, len(y) - 1) if y[i] >= y[i - 1] and y[i] >= y[i + 1]]
+        out["tip_speed_at_Sh_maxima_relative"] = [float(v[i] / v.max()) for i in peaks] if v.max() > 0 else []
+    surf = run / "surface.npz"
+    if surf.exists():
+        with np.load(surf) as a:
+            ts, Sh, s_ = a["t"], a["Sh"], a["s"]
+            on_tail = a["on_tail"]
+            lastS = ts >= t[-1] - T - 1e-12
+            tail_far = on_tail & (s_ > np.quantile(s_[on_tail], 0.25)) & (s_ < np.quantile(s_[on_tail], 0.75))
+            out["tail_plateau"] = {"static": float(np.median(Sh[0, tail_far])),
+                                   "moving_last_period": float(np.median(Sh[lastS][:, tail_far].mean(axis=0))),
+                                   "what": "median of Sh over the middle half of the tail (by arc length)"}
+            inc = Sh[lastS].mean(axis=0) / Sh[0] - 1.0
+            out["local_increase_max"] = float(np.max(inc))
+            out["local_increase_near_tip"] = float(np.max(inc[on_tail & (s_ > np.quantile(s_[on_tail], 0.8))]))
+    return out
+
+
+def figures(run: Path, out: Path) -> list[Path]:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    s = _series(run)
+    t = s["t"]
+    nb = numbers(run)
+    paths = []
+    fig, ax = plt.subplots(3, 1, figsize=(7, 7.5), sharex=True)
+    ax[0].plot(t, s["Sh_mean"], lw=0.8)
+    ax[0].axhline(s["Sh_mean"][0], ls="--", c="k", lw=0.7, label="static")
+    ax[0].set_ylabel(r"$\overline{Sh}$")
+    ax[0].legend()
+    ax[1].plot(t, s["Sh_tail"], lw=0.8, c="C1")
+    ax[1].axhline(s["Sh_tail"][0], ls="--", c="k", lw=0.7)
+    ax[1].set_ylabel(r"$\overline{Sh}_{tail}$")
+    ax[2].plot(t, 1e6 * s["tip_uy"], lw=0.8, c="C2")
+    ax[2].set_ylabel("tip $u_y$ [µm]")
+    ax[2].set_xlabel("t [s]")
+    fig.suptitle("Fig. 3: mass transfer as the tail starts to move")
+    fig.tight_layout()
+    paths.append(out / "fig3.png")
+    fig.savefig(paths[-1], dpi=120)
+    plt.close(fig)
+
+    f = nb["tip"]["frequency"] or 1.0 / (t[-1] - t[0])
+    two = t >= t[-1] - 2.0 / f - 1e-12
+    fig, ax = plt.subplots(3, 1, figsize=(7, 7), sharex=True)
+    ax[0].plot(t[two], 1e6 * s["tip_uy"][two], ".-", ms=3)
+    ax[0].set_ylabel("tip $u_y$ [µm]")
+    ax[1].plot(t[two], 1e3 * s["tip_vy"][two], ".-", ms=3, c="C1")
+    ax[1].set_ylabel("tip $v_y$ [mm/s]")
+    ax[2].plot(t[two], s["Sh_mean"][two], ".-", ms=3, c="C2")
+    ax[2].set_ylabel(r"$\overline{Sh}$")
+    ax[2].set_xlabel("t [s]")
+    fig.suptitle("Fig. 4: two tip periods")
+    fig.tight_layout()
+    paths.append(out / "fig4.png")
+    fig.savefig(paths[-1], dpi=120)
+    plt.close(fig)
+
+    surf = run / "surface.npz"
+    if surf.exists():
+        with np.load(surf) as a:
+            ts, Sh, c, s_ = a["t"], a["Sh"], a["c"], a["s"]
+            d, c0 = float(a["head_diameter"]), float(a["c0"])
+        o = np.argsort(s_)
+        last = ts >= t[-1] - 1.0 / f - 1e-12
+        fig, ax = plt.subplots(3, 1, figsize=(7, 8), sharex=True)
+        x = s_[o] / d
+        ax[0].plot(x, Sh[0, o], "k--", lw=0.8, label="static")
+        ax[0].plot(x, Sh[last][:, o].mean(axis=0), lw=0.9, label="moving (period mean)")
+        ax[0].fill_between(x, Sh[last][:, o].min(axis=0), Sh[last][:, o].max(axis=0), alpha=0.3)
+        ax[0].set_ylabel("Sh")
+        ax[0].set_yscale("log")
+        ax[0].legend()
+        ax[1].plot(x, 100 * (Sh[last][:, o].mean(axis=0) / Sh[0, o] - 1), lw=0.9)
+        ax[1].set_ylabel("Sh increase [%]")
+        ax[2].plot(x, c[0, o] / c0, "k--", lw=0.8)
+        ax[2].plot(x, c[last][:, o].mean(axis=0) / c0, lw=0.9)
+        ax[2].set_ylabel("$c_s/c_0$")
+        ax[2].set_xlabel("s / d (from the front stagnation point, over the top, to the tip and back)")
+        fig.suptitle("Fig. 5: local mass transfer on the surface")
+        fig.tight_layout()
+        paths.append(out / "fig5.png")
+        fig.savefig(paths[-1], dpi=120)
+        plt.close(fig)
+    (out / "numbers.json").write_text(json.dumps(nb, indent=1))
+    return paths
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("run")
+    ap.add_argument("--out")
+    a = ap.parse_args(argv)
+    run = Path(a.run)
+    out = Path(a.out or run)
+    out.mkdir(parents=True, exist_ok=True)
+    for p in figures(run, out):
+        print("wrote", p)
+    print(json.dumps(numbers(run), indent=1))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
