@@ -523,10 +523,6 @@ def _fsi_checks(d: dict) -> None:
         raise SceneError(f"physics.transport = {p['transport']!r} is not available with "
                          f"flow = {p['flow']!r} and structure = {p['structure']!r}: expected "
                          "'off', 'coupled' or 'replay' (substrate on the moving mesh)")
-    if p["transport"] in ("coupled", "replay") and n["shock_capturing"]:
-        raise SceneError(f"numerics.shock_capturing = true is not available with transport = "
-                         f"{p['transport']!r}: in time, the crosswind term's regularised limiter "
-                         "makes Newton cycle (stage 4b notes on the site); expected false (SUPG only)")
     if p["transport"] == "replay" and not n["replay"]["source"]:
         raise SceneError("numerics.replay.source = '' is not allowed with transport = 'replay': "
                          "expected the folder of an FSI run recorded with "

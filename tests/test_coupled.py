@@ -20,9 +20,10 @@ COARSE = ["numerics.mesh.interface_size=6e-5", "numerics.mesh.biofilm_size=6e-5"
 
 def test_uniform_field_stays_uniform_under_the_streamers_motion():
     """No uptake: the static field is c ≡ c0, and it must stay c0 to round-off while the kicked
-    tail moves the mesh (the geometric conservation law for constants, on the real motion)."""
+    tail moves the mesh (the geometric conservation law for constants, on the real motion;
+    with SUPG and the lagged shock-capturing term)."""
     sc = load_scene("standard", COARSE + ["physics.reaction=none", "numerics.time.end=8e-4",
-                                          "numerics.fsi.kick=0.1"])
+                                          "numerics.fsi.kick=0.1", "numerics.shock_capturing=true"])
     m = build_model(sc)
     state = m.initial_state()
     c0 = sc.materials.inlet_concentration
@@ -65,11 +66,25 @@ def test_coupled_run_records_sherwood_and_resumes_exactly(tmp_path):
     assert r["Sh_mean_0"] == pytest.approx(float(rows[0][0]["Sh_mean"]))
 
 
+def test_shock_capturing_steps_converge_on_the_moving_mesh():
+    """The lagged crosswind term: every step converges (Newton on the uptake only), and the term
+    is active (it changes Sh̄ from the SUPG-only run on the same mesh)."""
+    base = COARSE + ["numerics.time.end=6e-4"]
+    sh = {}
+    for sc_on in (True, False):
+        m = build_model(load_scene("standard", base + [f"numerics.shock_capturing={str(sc_on).lower()}"]))
+        state = m.initial_state()
+        rows = [m.sample(s) for s in m.steps(state)]
+        assert len(rows) == 3 and all(np.isfinite(r["Sh_mean"]) for r in rows)
+        sh[sc_on] = rows[-1]["Sh_mean"]
+        assert (m.transport.shock_capturing and "transport:shock-capturing" in m.components) == sc_on
+    assert abs(sh[True] / sh[False] - 1) > 1e-3
+
+
 @pytest.mark.parametrize("override, key", [
     (["physics.flow=steady", "physics.structure=rigid"], "physics.transport"),
     (["numerics.transport_mesh.interface_size=2e-4"], "numerics.transport_mesh.interface_size"),
     (["numerics.transport_mesh.far_size=1e-3"], "numerics.transport_mesh.far_size"),
-    (["numerics.shock_capturing=true"], "numerics.shock_capturing"),
 ])
 def test_bad_coupled_scenes_are_refused(override, key):
     with pytest.raises(SceneError, match=key.replace(".", r"\.")):

@@ -27,6 +27,12 @@ reassembled on the current configuration)
   balance inflow − outflow − uptake − d/dt ∫ c at every step.
 * SUPG is consistent on the moving mesh: its test function τ (b − w)·∇v weighs the whole
   residual, the ALE time derivative included; so does the shock-capturing residual.
+* Shock capturing in time is *lagged*: the crosswind viscosity ν_K of a step is evaluated from
+  the previous level (c_n and its ∂c/∂t, on the new configuration), so the step's equation is
+  linear in the crosswind term and Newton meets only the uptake's nonlinearity. With ν taken at
+  the new level Newton cycles at the limiter's regularisation (measured on the streamer: 20–40
+  iterations without converging); lagging changes ν by O(Δt) and keeps the term consistent
+  (ν vanishes with the strong residual).
 * Newton with the exact Jacobian (:class:`streamer.solvers.newton.NewtonSolver`); the
   factorisation of the previous configuration is kept as long as it still contracts.
 
@@ -258,6 +264,23 @@ class ALETransport:
         pr = self.problem_at(mesh, conv if np.any(conv) else None, t_new)
         return pr, nodal
 
+    @staticmethod
+    def crosswind_matrix(problem: TransportProblem, c: np.ndarray, t: float,
+                         dcdt: np.ndarray | None) -> sp.csr_matrix:
+        """∫ ν ∇u·(I − b̂⊗b̂)∇v with ν = the crosswind viscosity of ``c`` (frozen) [m² s⁻¹]."""
+        from skfem import BilinearForm, asm
+
+        nu = problem.crosswind_viscosity(c, t, dcdt)
+        P = problem._dc["P"]
+
+        @BilinearForm
+        def crosswind(u, v, w):
+            gu, gv = u.grad, v.grad
+            return w["nu"] * (gv[0] * (w["P"][0, 0] * gu[0] + w["P"][0, 1] * gu[1])
+                              + gv[1] * (w["P"][1, 0] * gu[0] + w["P"][1, 1] * gu[1]))
+
+        return asm(crosswind, problem.basis, nu=np.asarray(nu), P=P).tocsr()
+
     def clear_cache(self) -> None:
         """Forget the problems kept by ``cache_key``."""
         self._cache.clear()
@@ -298,6 +321,11 @@ class ALETransport:
         newton = newton or self.newton
         ch = xh[: self.ndofs]
         M = pr.mass_matrix()
+        K_dc = None
+        if pr.shock_capturing_active:  # lagged crosswind viscosity (module docstring)
+            c_n = self.split(state.x)[0]
+            dcdt_n = None if state.hist is None else state.hist.get("dcdt")
+            K_dc = self.crosswind_matrix(pr, c_n, t_new, dcdt_n)
         free = pr.free
         c_guess = self.split(state.x)[0].copy()
         if state.previous is not None and scheme == "bdf2":  # linear extrapolation
@@ -308,11 +336,13 @@ class ALETransport:
 
         def fun(c, jac):
             dcdt = c0 * c + ch
-            r = M @ dcdt + pr.residual(c, t_new, dcdt)
-            J = None
-            if jac:
-                J = (c0 * M + pr.jacobian(c, t_new, dcdt, dcdt_dc=c0)).tocsr()[free][:, free]
-            return r, J
+            with pr.shock_capturing_off():
+                r = M @ dcdt + pr.residual(c, t_new, dcdt)
+                J = (c0 * M + pr.jacobian(c, t_new, dcdt, dcdt_dc=c0)) if jac else None
+            if K_dc is not None:
+                r = r + K_dc @ c
+                J = None if J is None else J + K_dc
+            return r, (None if J is None else J.tocsr()[free][:, free])
 
         scale = max(float(np.max(np.abs(ud))) if ud.size else 0.0, float(np.max(np.abs(c_guess))), 1e-300)
         t0 = time.perf_counter()
@@ -325,5 +355,5 @@ class ALETransport:
         new = State(t_new, self.join(c, d_new), dt, state.step + 1, (state.t, state.x))
         new.info = {"newton_iterations": rep.iterations, "factorizations": rep.factorizations}
         new.hist = {"c0": c0, "ch": ch, "dcdt": c0 * c + ch, "node_velocity": node_velocity,
-                    "velocity_nodes": nodal}
+                    "velocity_nodes": nodal, "crosswind": K_dc}
         return new, pr, new.info
