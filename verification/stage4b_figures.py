@@ -43,6 +43,14 @@ def _dominant_frequency(t: np.ndarray, y: np.ndarray) -> float:
     return float(f[1:][np.argmax(spec[1:])])
 
 
+def _period(freq, t: np.ndarray) -> float:
+    """1/freq, or a quarter of the run when no frequency was found (never longer than the run)."""
+    span = float(t[-1] - t[0])
+    if freq and np.isfinite(freq) and freq > 0:
+        return min(1.0 / freq, span)
+    return span / 4
+
+
 def numbers(run: Path) -> dict:
     s = _series(run)
     t = s["t"]
@@ -51,7 +59,7 @@ def numbers(run: Path) -> dict:
     tip = periodic_stats(t, s["tip_uy"])
     out["tip"] = {k: tip.get(k) for k in ("mean", "amplitude", "frequency", "periodic")}
     f_tip = tip.get("frequency") or np.nan
-    T = 1.0 / f_tip if f_tip and np.isfinite(f_tip) else (t[-1] - t[0]) / 4
+    T = _period(f_tip, t)
     last = t >= t[-1] - T - 1e-12
     out["window_s"] = [float(t[last][0]), float(t[-1])]
     for k in ("Sh_mean", "Sh_tail", "Sh_head"):
@@ -112,8 +120,8 @@ def figures(run: Path, out: Path) -> list[Path]:
     fig.savefig(paths[-1], dpi=120)
     plt.close(fig)
 
-    f = nb["tip"]["frequency"] or 1.0 / (t[-1] - t[0])
-    two = t >= t[-1] - 2.0 / f - 1e-12
+    T = _period(nb["tip"]["frequency"], t)
+    two = t >= t[-1] - 2.0 * T - 1e-12
     fig, ax = plt.subplots(3, 1, figsize=(7, 7), sharex=True)
     ax[0].plot(t[two], 1e6 * s["tip_uy"][two], ".-", ms=3)
     ax[0].set_ylabel("tip $u_y$ [µm]")
@@ -134,7 +142,7 @@ def figures(run: Path, out: Path) -> list[Path]:
             ts, Sh, c, s_ = a["t"], a["Sh"], a["c"], a["s"]
             d, c0 = float(a["head_diameter"]), float(a["c0"])
         o = np.argsort(s_)
-        last = ts >= t[-1] - 1.0 / f - 1e-12
+        last = ts >= t[-1] - T - 1e-12
         fig, ax = plt.subplots(3, 1, figsize=(7, 8), sharex=True)
         x = s_[o] / d
         ax[0].plot(x, Sh[0, o], "k--", lw=0.8, label="static")

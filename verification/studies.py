@@ -15,7 +15,7 @@ from pathlib import Path
 
 #: stage → module name; a stage is listed once its module exists
 _STAGE_MODULES = {"1": "verification.stage1", "2": "verification.stage2", "3": "verification.stage3",
-                  "turek-hron": "verification.turek_hron"}
+                  "turek-hron": "verification.turek_hron", "4b": "verification.stage4b"}
 #: report folder of each stage (default ``stage<N>``)
 _FOLDERS = {"turek-hron": "turek_hron"}
 

@@ -1,0 +1,135 @@
+"""Stage 4b: the substrate on the moving streamer — verification and the paper's result.
+
+``streamer verify 4b [--quick]`` (and ``streamer reproduce``) runs:
+
+1. the moving-mesh MMS (:mod:`verification.ale_mms`): space and time orders, constants kept;
+2. the streamer: the FSI of the ``standard`` scene from the static state, with the kick, to
+   ``fsi_end`` while recording its last ``record_window`` (:class:`streamer.replay.CycleRecorder`);
+3. the transport driven by that recorded cycle (``transport = "replay"``) for ``replay_end``
+   seconds from the static field;
+4. the paper's Figs. 3–5 and numbers from step 3 (:mod:`verification.stage4b_figures`), beside
+   the paper's values (:mod:`verification.paper_values`).
+
+``quick``: a coarse FSI mesh and a short run (minutes; the tip motion is still growing, so its
+numbers are those of a transient, and the report says so). ``full``: the shipped meshes and
+times long enough for the quasi-steady state (hours).
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import time
+from pathlib import Path
+
+log = logging.getLogger(__name__)
+
+#: (FSI mesh, transport mesh, FSI end, record window, replay end) per preset
+PRESETS = {
+    "quick": {"fsi": {"numerics.mesh.interface_size": 6e-5, "numerics.mesh.biofilm_size": 6e-5,
+                      "numerics.mesh.wake_size": 1.2e-4, "numerics.mesh.far_size": 3e-4},
+              "transport": {"numerics.transport_mesh.interface_size": 1e-5,
+                            "numerics.transport_mesh.biofilm_size": 1.33e-5,
+                            "numerics.transport_mesh.wake_size": 4e-5,
+                            "numerics.transport_mesh.far_size": 2e-4},
+              "fsi_end": 0.1, "record_window": 0.025, "replay_end": 0.05},
+    "full": {"fsi": {}, "transport": {}, "fsi_end": 0.5, "record_window": 0.03, "replay_end": 1.0},
+}
+
+PAPER = {"Sh_mean_0": 25.7, "Sh_mean_max": 28.5, "Sh_enhancement_max": 0.11, "tail_enhancement": 0.27,
+         "tail_plateau_static": "13-14", "tail_plateau_moving": "17-18", "Sh_over_tip_frequency": 2.0,
+         "local_increase_near_tip": "0.50-1.35"}
+
+
+def _sets(d: dict) -> list[str]:
+    return [f"{k}={v!r}" for k, v in d.items()]
+
+
+def streamer_runs(out: Path, preset: str, quiet: bool = True) -> dict:
+    """FSI with a recording, then the replayed transport; returns their folders and wall times."""
+    from streamer.io import fsi_observers, write_run
+    from streamer.model import run_scene
+    from streamer.scene import load_scene
+
+    p = PRESETS[preset]
+    fsi_dir, rep_dir = out / "fsi", out / "replay"
+    t0 = time.perf_counter()
+    sc = load_scene("standard", _sets(p["fsi"]) + [f"numerics.time.end={p['fsi_end']!r}",
+                                                   f"numerics.replay.record_window={p['record_window']!r}"])
+    res = run_scene(sc, quiet=quiet, keep_going=True, observers=fsi_observers(sc, fsi_dir, quiet))
+    write_run(res, fsi_dir)
+    t_fsi = time.perf_counter() - t0
+    if res.failures:
+        raise RuntimeError(f"stage 4b FSI run failed: {res.failures}")
+    t0 = time.perf_counter()
+    sr = load_scene("standard", _sets(p["fsi"]) + _sets(p["transport"]) + [
+        "physics.transport=replay", f"numerics.replay.source={str(fsi_dir)!r}".replace("'", '"'),
+        f"numerics.time.end={p['replay_end']!r}"])
+    rr = run_scene(sr, quiet=quiet, keep_going=True, observers=fsi_observers(sr, rep_dir, quiet))
+    write_run(rr, rep_dir)
+    t_rep = time.perf_counter() - t0
+    if rr.failures:
+        raise RuntimeError(f"stage 4b replay failed: {rr.failures}")
+    return {"fsi_dir": str(fsi_dir), "replay_dir": str(rep_dir), "fsi_wall_s": t_fsi,
+            "replay_wall_s": t_rep, "fsi_unknowns": res.results.get("unknowns"),
+            "transport_unknowns": rr.results.get("unknowns"), "replay": rr.results.get("replay"),
+            "tip": res.results.get("tip_uy")}
+
+
+def _mms() -> tuple[list, float, float]:
+    """The moving-mesh MMS studies, the constant check and their wall time [s]."""
+    from . import ale_mms
+
+    t0 = time.perf_counter()
+    studies = [ale_mms.space_study(1), ale_mms.space_study(2), ale_mms.time_study()]
+    return studies, ale_mms.constant_check(), time.perf_counter() - t0
+
+
+def run(out: Path, quick: bool = True, quiet: bool = False, work_precision: bool = False) -> str:
+    from .stage4b_figures import figures, numbers
+
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    preset = "quick" if quick else "full"
+    studies, const, t_mms = _mms()
+    runs = streamer_runs(out, preset, quiet)
+    rep = Path(runs["replay_dir"])
+    figs = figures(rep, out)
+    nb = numbers(rep)
+    (out / "stage4b.json").write_text(json.dumps({"mms": studies, "constant": const, "runs": runs,
+                                                  "numbers": nb, "preset": preset}, indent=1, default=float))
+    lines = ["# Stage 4b: the substrate on the moving streamer", "",
+             f"Made by `streamer verify 4b{' --quick' if quick else ''}` (preset {preset}).", "",
+             "## Transport on a moving mesh: manufactured solutions", "",
+             "| study | element | levels | L² errors | observed order | expected |", "|---|---|---|---|---|---|"]
+    for s in studies:
+        lev = ", ".join(f"1/{r['n']}" if s["kind"] == "space" else f"{r['dt']:g}" for r in s["rows"])
+        lines.append(f"| {s['kind']} | P{s['element_order']} | {lev} | "
+                     + ", ".join(f"{r['l2']:.2e}" for r in s["rows"])
+                     + f" | {s['observed_order']:.2f} | {s['expected_order']} |")
+    lines += ["", f"A uniform field under the same motion: max |c − 1| = {const:.1e}. ({t_mms:.0f} s)", "",
+              "## The streamer (FSI recorded, transport replayed)", ""]
+    tip = nb["tip"]
+    rp = runs["replay"] or {}
+    lines += [f"FSI: `standard` to t = {PRESETS[preset]['fsi_end']} s ({runs['fsi_unknowns']} unknowns, "
+              f"{runs['fsi_wall_s']:.0f} s); recorded period {1e3 * rp.get('period_s', float('nan')):.3f} ms "
+              f"({rp.get('phases')} phases), periodicity defect {100 * rp.get('periodicity_defect', {}).get('u', float('nan')):.1f} % "
+              f"(displacement), {100 * rp.get('periodicity_defect', {}).get('v', float('nan')):.1f} % (velocity). "
+              f"Transport replayed for {PRESETS[preset]['replay_end']} s ({runs['transport_unknowns']} unknowns, "
+              f"{runs['replay_wall_s']:.0f} s). Tip: amplitude {1e6 * (tip['amplitude'] or float('nan')):.1f} µm at "
+              f"{tip['frequency'] or float('nan'):.1f} Hz ({'periodic' if tip['periodic'] else 'not periodic yet'}).", "",
+              "| quantity | this run | paper |", "|---|---|---|",
+              f"| Sh̄₀ (static) | {nb['Sh_mean_0']:.2f} | {PAPER['Sh_mean_0']} |",
+              f"| largest Sh̄ | {nb['Sh_mean']['max']:.2f} ({100 * nb['Sh_mean']['enhancement_of_max']:+.1f} %) "
+              f"| {PAPER['Sh_mean_max']} (+11 %) |",
+              f"| Sh̄ over the last period | {nb['Sh_mean']['last_period_mean']:.2f} "
+              f"({100 * nb['Sh_mean']['enhancement_of_mean']:+.1f} %) | — |",
+              f"| Sh̄_tail over the last period | {nb['Sh_tail']['last_period_mean']:.2f} "
+              f"({100 * nb['Sh_tail']['enhancement_of_mean']:+.1f} %) | +27 % |",
+              f"| tail Sh plateau, static / moving | {nb.get('tail_plateau', {}).get('static', float('nan')):.1f} / "
+              f"{nb.get('tail_plateau', {}).get('moving_last_period', float('nan')):.1f} | 13–14 / 17–18 |",
+              f"| Sh̄ frequency / tip frequency | {nb.get('Sh_frequency_over_tip_frequency') or float('nan'):.2f} | 2 |",
+              f"| largest local Sh increase near the tip | {100 * nb.get('local_increase_near_tip', float('nan')):.0f} % | 50–135 % |",
+              "", f"Window of the last-period values: {nb['window_s'][0]:.4f}–{nb['window_s'][1]:.4f} s of the replay.", ""]
+    lines += [f"![{p.stem}]({p.name})" for p in figs]
+    return "\n".join(lines) + "\n"
