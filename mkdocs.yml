@@ -64,6 +64,7 @@ nav:
       - "Stage 4a: Turek–Hron (quick)": verification/generated/turek_hron/report.md
       - "Stage 4a: Turek–Hron steady cases": verification/generated/full/turek_hron/report.md
       - "Stage 4a: long runs": verification/generated/stage4a/report.md
+      - "Stage 4b: transport on the moving mesh": verification/stage4b.md
   - Reference:
       - Scene keys: reference/scenes.md
       - Command line: reference/cli.md
