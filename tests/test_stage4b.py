@@ -25,7 +25,7 @@ def tiny(monkeypatch):
 
 def test_stage4b_pipeline_writes_figures_and_the_paper_table(tiny, tmp_path):
     text = stage4b.run(tmp_path, quick=True, quiet=True)
-    for f in ("fig3.png", "fig4.png", "fig5.png", "numbers.json", "stage4b.json"):
+    for f in ("fig2.png", "fig3.png", "fig4.png", "fig5.png", "fig6.png", "numbers.json", "stage4b.json"):
         assert (tmp_path / f).exists(), f
     nb = json.loads((tmp_path / "numbers.json").read_text())
     assert nb["Sh_mean_0"] > 0 and nb["Sh_mean"]["max"] > 0

@@ -7,7 +7,7 @@
    ``fsi_end`` while recording its last ``record_window`` (:class:`streamer.replay.CycleRecorder`);
 3. the transport driven by that recorded cycle (``transport = "replay"``) for ``replay_end``
    seconds from the static field;
-4. the paper's Figs. 3–5 and numbers from step 3 (:mod:`verification.stage4b_figures`), beside
+4. the paper's Figs. 2–6 and numbers from step 3 (:mod:`verification.stage4b_figures`), beside
    the paper's values (:mod:`verification.paper_values`).
 
 ``quick``: a coarse FSI mesh and a short run (minutes; the tip motion is still growing, so its
@@ -86,7 +86,7 @@ def _mms() -> tuple[list, float, float]:
 
 
 def run(out: Path, quick: bool = True, quiet: bool = False, work_precision: bool = False) -> str:
-    from .stage4b_figures import figures, numbers
+    from .stage4b_figures import field_figures, figures, numbers
 
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
@@ -94,7 +94,7 @@ def run(out: Path, quick: bool = True, quiet: bool = False, work_precision: bool
     studies, const, t_mms = _mms()
     runs = streamer_runs(out, preset, quiet)
     rep = Path(runs["replay_dir"])
-    figs = figures(rep, out)
+    figs = figures(rep, out) + field_figures(rep, out)
     nb = numbers(rep)
     (out / "stage4b.json").write_text(json.dumps({"mms": studies, "constant": const, "runs": runs,
                                                   "numbers": nb, "preset": preset}, indent=1, default=float))

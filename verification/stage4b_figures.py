@@ -9,6 +9,10 @@ Sh(s, t), c(s, t)) of a run with ``physics.transport = "coupled"`` or ``"replay"
 * ``fig4.png`` — the last two tip periods: tip position, tip velocity and Sh̄;
 * ``fig5.png`` — local Sh(s) and c(s)/c0 on the surface, static (t = 0) against the moving
   streamer's average over the last tip period (with its range), and the relative increase;
+* ``fig2.png``, ``fig6.png`` (from ``checkpoint.npz``; the model is rebuilt and the static field
+  solved again) — c around the streamer, static and at the last state, and c along a segment
+  normal to the tail's upper surface at ``PROFILE_AT`` of its length (the paper's point IV is not
+  placed in its text);
 * ``numbers.json`` — the paper's numbers from this run: Sh̄₀, the largest Sh̄, the last-period mean
   and its enhancement, the same for the tail, the ratio of the Sh̄ frequency to the tip's, the tip
   phase at which Sh̄ peaks (0 = an extreme position, 0.5 = mid-stroke), the tail Sh plateau.
@@ -166,16 +170,113 @@ def figures(run: Path, out: Path) -> list[Path]:
     return paths
 
 
+#: Fig. 6's segment: where on the tail (fraction of the tail's length from the head's rear) and
+#: how far into the liquid and into the biofilm, in head diameters. The paper's point IV is not
+#: placed in its text: an assumption, stated in the figure.
+PROFILE_AT = 0.75
+PROFILE_OUT, PROFILE_IN = 0.25, 0.08
+
+
+def field_figures(run: Path, out: Path) -> list[Path]:
+    """Fig. 2 (c around the streamer, static and at the run's last state) and Fig. 6 (c along a
+    segment normal to the tail's upper surface, static and moving) from ``checkpoint.npz``."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from matplotlib.tri import Triangulation
+
+    from streamer.model import build_model
+    from streamer.observers import load_checkpoint
+    from streamer.physics.ale_transport import probe_matrix
+    from streamer.scene import scene_from_dict
+
+    summ = json.loads((run / "summary.json").read_text())
+    model = build_model(scene_from_dict(summ["scene"]))
+    tr = model.transport
+    static = model.initial_state().aux["transport"] if not hasattr(model, "cycle") else None
+    if static is None:  # a replay: its initial state carries the static field onto phase 0
+        st = model.initial_state()
+        c_static = tr.split(st.aux["transport"].x)[0]
+    else:
+        c_static = tr.split(static.x)[0]
+    state, _, _ = load_checkpoint(run)
+    c_mov, d_mov = tr.split(state.aux["transport"].x)
+    g = model.scene.geometry
+    d0, c0 = g.head_diameter, model.scene.materials.inlet_concentration
+    paths = []
+    nv = int(tr.mesh.t.max()) + 1
+    fig, ax = plt.subplots(2, 1, figsize=(9, 5.5), sharex=True)
+    for a, (c, d, title) in zip(ax, ((c_static, np.zeros_like(d_mov), "static"),
+                                     (c_mov, d_mov, f"moving, t = {state.t:.4f} s"))):
+        X = tr.nodes0[:, :nv] + d[:, :nv]
+        tri = Triangulation(X[0], X[1], tr.mesh.t.T)
+        im = a.tripcolor(tri, c[:nv] / c0, shading="gouraud", cmap="viridis", vmin=0, vmax=1)
+        a.set_xlim(g.head_center[0] - d0, g.head_center[0] + 8 * d0)
+        a.set_ylim(g.head_center[1] - 1.5 * d0, g.head_center[1] + 1.5 * d0)
+        a.set_aspect("equal")
+        a.set_title(title, fontsize=9)
+    fig.colorbar(im, ax=ax, label="$c/c_0$", shrink=0.8)
+    ax[-1].set_xlabel("x [m]")
+    fig.suptitle("Fig. 2: substrate around the streamer")
+    paths.append(out / "fig2.png")
+    fig.savefig(paths[-1], dpi=130)
+    plt.close(fig)
+
+    # Fig. 6: the upper surface node of the tail nearest PROFILE_AT of the tail's length
+    geo = model.surface_geometry or {}
+    bas = tr.reference.basis
+    tail = bas.get_dofs(model._surfaces["tail"]).all()
+    x_rear = g.head_center[0] + d0 / 2
+    target = x_rear + PROFILE_AT * g.tail_length
+    up = tail[bas.doflocs[1, tail] > g.head_center[1]]
+    k = up[np.argmin(np.abs(bas.doflocs[0, up] - target))]
+    prof = {}
+    for name, c, d in (("static", c_static, np.zeros_like(d_mov)), ("moving", c_mov, d_mov)):
+        mesh = tr.deformed_mesh(d)
+        from skfem import Basis
+
+        b = Basis(mesh, bas.elem)
+        # the surface normal there: from the two neighbouring surface nodes, turned outwards
+        p = mesh.doflocs[:, up]
+        i = np.argsort(np.hypot(*(p - mesh.doflocs[:, [k]])))[1:3]
+        tvec = p[:, i[1]] - p[:, i[0]]
+        n = np.array([-tvec[1], tvec[0]]) / np.hypot(*tvec)
+        n = n if n[1] > 0 else -n
+        s = np.linspace(-PROFILE_IN * d0, PROFILE_OUT * d0, 200)
+        pts = mesh.doflocs[:, [k]] + n[:, None] * s[None, :]
+        prof[name] = (s, probe_matrix(b, pts) @ c / c0)
+    fig, a = plt.subplots(figsize=(6, 4))
+    for name, (s, c) in prof.items():
+        a.plot(1e6 * s, c, "--" if name == "static" else "-", label=name)
+    a.axvline(0, c="k", lw=0.6)
+    a.set_xlabel("distance from the tail surface along its normal [µm] (biofilm < 0 < liquid)")
+    a.set_ylabel("$c/c_0$")
+    a.set_title(f"Fig. 6: profile at {PROFILE_AT:.2f} of the tail's length (assumed point IV)", fontsize=9)
+    a.legend()
+    fig.tight_layout()
+    paths.append(out / "fig6.png")
+    fig.savefig(paths[-1], dpi=120)
+    plt.close(fig)
+    np.savez(out / "fig6_profiles.npz", **{f"{k}_s": v[0] for k, v in prof.items()},
+             **{f"{k}_c": v[1] for k, v in prof.items()})
+    return paths
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("run")
     ap.add_argument("--out")
+    ap.add_argument("--no-fields", action="store_true", help="skip Figs. 2 and 6 (they rebuild the model)")
     a = ap.parse_args(argv)
     run = Path(a.run)
     out = Path(a.out or run)
     out.mkdir(parents=True, exist_ok=True)
     for p in figures(run, out):
         print("wrote", p)
+    if (run / "checkpoint.npz").exists() and not a.no_fields:
+        for p in field_figures(run, out):
+            print("wrote", p)
     print(json.dumps(numbers(run), indent=1))
     return 0
 
