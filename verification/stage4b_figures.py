@@ -34,7 +34,8 @@ from streamer.signals import periodic_stats
 
 
 def _series(run: Path) -> dict[str, np.ndarray]:
-    rows = list(csv.DictReader(open(run / "series.csv")))
+    with open(run / "series.csv") as fh:
+        rows = list(csv.DictReader(fh))
     return {k: np.array([float(r[k]) for r in rows]) for k in rows[0]}
 
 
@@ -224,7 +225,6 @@ def field_figures(run: Path, out: Path) -> list[Path]:
     plt.close(fig)
 
     # Fig. 6: the upper surface node of the tail nearest PROFILE_AT of the tail's length
-    geo = model.surface_geometry or {}
     bas = tr.reference.basis
     tail = bas.get_dofs(model._surfaces["tail"]).all()
     x_rear = g.head_center[0] + d0 / 2
