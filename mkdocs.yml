@@ -65,6 +65,7 @@ nav:
       - "Stage 4a: Turek–Hron steady cases": verification/generated/full/turek_hron/report.md
       - "Stage 4a: long runs": verification/generated/stage4a/report.md
       - "Stage 4b: transport on the moving mesh": verification/stage4b.md
+      - "Stage 4b: transport mesh": verification/stage4b_mesh.md
   - Reference:
       - Scene keys: reference/scenes.md
       - Command line: reference/cli.md
