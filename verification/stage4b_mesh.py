@@ -6,25 +6,28 @@ FSI's P2 velocity interpolated at the transport mesh's nodes. Its start, the ste
 state, needs no time stepping: ``build_model(scene)``, ``model.initial_state()``,
 ``model.sample(state)`` give Sh̄₀, Sh̄_head, Sh̄_tail, the uptake and the global balance of the
 stationary substrate field in the stationary flow past the rigid streamer. This study runs that
-start for the shipped ``standard`` scene (rear-0.75 tail, u0 = 0.4 m/s, P2, SUPG only — shock
-capturing is refused in time) over
+start for the shipped ``standard`` scene (rear-0.75 tail, u0 = 0.4 m/s, P2, SUPG only as the
+shipped scene: no crosswind term) over
 
 1. transport meshes at the paper's sizes scaled by f (5 µm on Γ, 6.67 µm in the biofilm, 20 µm
    in the wake, exactly as stage 3's levels, :func:`verification.stage3.level_overrides`; far
    field 150 µm and a 1.5 mm wake band, as the ``static`` scene), with the shipped FSI mesh
-   (20 µm on Γ) and, for two levels, the quick FSI mesh (40 µm): how much the *flow* mesh
-   matters;
+   (20 µm on Γ) and, for two levels, the quick FSI mesh (40 µm) and a finer one (10 µm): how
+   much the *flow* mesh matters;
 2. stage 3's own static solution on the same meshes (:func:`verification.stage3.solve_level`,
    flow solved on the transport mesh itself, SUPG only): "flow interpolated from another mesh"
    against "transport resolution";
 3. the transport mesh equal to the FSI mesh (its nodes are the FSI's: the velocity is carried
-   over exactly): does the global balance close then?
+   over exactly): does the global balance close then? And a transport far field coarser than
+   the FSI's (its outlet nodes differ);
+4. the FSI mesh refined on Γ only (10 and 5 µm there, the shipped sizes elsewhere): the flow's
+   boundary layer on the head, which the 20 µm FSI mesh under-resolves;
 
 per case Sh̄₀, Sh̄_head, Sh̄_tail, max local Sh, uptake, the global balance inflow − outflow −
 uptake and its divergence term −∫ c ∇·b (both relative to the uptake), split into the
 volume-flux defect c₀ ∫ ∇·b and the local part ∫ (c − c₀) ∇·b, unknowns and wall times; the mesh
 band of each quantity (:func:`verification.convergence.mesh_band`, as stage 3) over the
-transport levels.
+transport levels and over the FSI meshes; the presets' meshes by a stated rule (:func:`presets`).
 
 Run (every number on the site page ``lessons/verification/stage4b_mesh.md`` comes from it)::
 
@@ -76,6 +79,8 @@ FSI_QUICK = 4.0e-5
 FSI_FINE = 1.0e-5
 #: the transport levels also run on the quick and on a finer FSI mesh (full preset; quick: the quick one only)
 FULL_FSI_LEVELS = {FSI_QUICK: (2.0, 1.0), FSI_FINE: (2.0, 1.0)}
+#: the FSI mesh refined on Γ only (the shipped sizes elsewhere): its size on Γ → transport levels (full preset)
+FULL_SURFACE_LEVELS = {FSI_FINE: (2.0, 1.0), 5.0e-6: (1.0,)}
 QUICK_FSI_LEVELS = {FSI_QUICK: (4.0, 2.0)}
 #: far field and wake band of the transport meshes (the static scene's, so that stage 3's meshes coincide)
 FAR_SIZE = 1.5e-4
@@ -179,10 +184,12 @@ def case_list(quick: bool) -> list[dict]:
         cases.append({"name": f"coincident-fsi{h * 1e6:.0f}", "kind": "coincident", "f": None, "fsi_h": h,
                       "h": h, "overrides": fsi_overrides(h) + coincident_overrides(h)})
     # the FSI mesh refined on Γ only (10 µm there, the shipped 20 µm in the biofilm, 40 µm in the wake)
-    for f in (() if quick else FULL_FSI_LEVELS[FSI_FINE]):
-        cases.append({"name": f"fsisurface-f{f:g}", "kind": "fsisurface", "f": f, "fsi_h": FSI_FINE,
-                      "h": paper.MESH_INTERFACE * f, "overrides": fsi_overrides(FSI_SHIPPED) + transport_overrides(f)
-                      + [f"numerics.mesh.interface_size={FSI_FINE!r}"]})
+    for fh, fl in ({} if quick else FULL_SURFACE_LEVELS).items():
+        for f in fl:
+            cases.append({"name": f"fsisurface{fh * 1e6:.0f}-f{f:g}", "kind": "fsisurface", "f": f, "fsi_h": fh,
+                          "h": paper.MESH_INTERFACE * f,
+                          "overrides": fsi_overrides(FSI_SHIPPED) + transport_overrides(f)
+                          + [f"numerics.mesh.interface_size={fh!r}"]})
     # the transport's far field coarser than the FSI's (200 µm against 150 µm): its outer nodes
     # are no longer the FSI's, the outlet flux of the interpolated velocity no longer exact
     cases.append({"name": "farfield-fsi40-f2", "kind": "farfield", "f": 2.0, "fsi_h": FSI_QUICK,
@@ -322,12 +329,14 @@ def fsi_sensitivity(rows: list[dict]) -> list[dict]:
     return out
 
 
-def fsi_series(rows: list[dict]) -> dict[float, list[dict]]:
+def fsi_series(rows: list[dict], surface: bool = False) -> dict[float, list[dict]]:
     """Per transport level f: the coupled rows on every FSI mesh, fine → coarse in the FSI size
-    (the levels with three or more FSI meshes: an FSI-mesh band)."""
+    (the levels with three or more FSI meshes: an FSI-mesh band). ``surface``: the FSI meshes
+    refined on Γ only, with the shipped one as their coarsest."""
     by_f: dict[float, list[dict]] = {}
     for r in rows:
-        if r["kind"] == "coupled":
+        if (r["kind"] == "fsisurface" or (r["kind"] == "coupled" and r["fsi_h"] == FSI_SHIPPED)) if surface \
+                else r["kind"] == "coupled":
             by_f.setdefault(r["f"], []).append(r)
     return {f: sorted(v, key=lambda r: r["fsi_h"]) for f, v in by_f.items() if len(v) >= 3}
 
@@ -350,7 +359,7 @@ def _label(r: dict) -> str:
     if r["kind"] == "coincident":
         return f"coupled, transport mesh = FSI mesh ({r['fsi_h'] * 1e6:.0f} µm)"
     if r["kind"] == "fsisurface":
-        return f"coupled, FSI {FSI_FINE * 1e6:.0f} µm on Γ only ({FSI_SHIPPED * 1e6:.0f} µm elsewhere)"
+        return f"coupled, FSI {r['fsi_h'] * 1e6:.0f} µm on Γ only ({FSI_SHIPPED * 1e6:.0f} µm elsewhere)"
     if r["kind"] == "farfield":
         return f"coupled, FSI {r['fsi_h'] * 1e6:.0f} µm, transport far field {COARSE_FAR * 1e6:.0f} µm"
     return f"coupled, FSI {r['fsi_h'] * 1e6:.0f} µm"
@@ -422,11 +431,11 @@ def effects_markdown(interp: list[dict], fsi: list[dict]) -> str:
 
 
 #: the presets' criteria (documented choices): against the study's reference pair — the finest
-#: flow and transport meshes run together (FSI 10 µm everywhere, transport 5 µm) — the full
-#: preset is the cheapest pair within FULL_TOLERANCE on Sh̄₀ and Sh̄_tail, the quick preset the
-#: cheapest within QUICK_TOLERANCE; "cheapest": fewest unknowns, FSI + concentration (the time
-#: stepping, not this static start, is what the presets pay for, and its cost per step grows
-#: with both)
+#: flow mesh on Γ (FSI refined everywhere or on Γ only), then the finest transport mesh run with
+#: it — the full preset is the cheapest pair within FULL_TOLERANCE on Sh̄₀ and Sh̄_tail, the quick
+#: preset the cheapest within QUICK_TOLERANCE; "cheapest": fewest unknowns, FSI + concentration
+#: (the time stepping, not this static start, is what the presets pay for, and its cost per step
+#: grows with both)
 FULL_TOLERANCE = 0.01
 QUICK_TOLERANCE = 0.05
 
@@ -436,7 +445,7 @@ def _cost(r: dict) -> int:
 
 
 def _pair(r: dict) -> str:
-    fsi = (f"FSI {FSI_FINE * 1e6:.0f} µm on Γ / {FSI_SHIPPED * 1e6:.0f} µm in the biofilm / "
+    fsi = (f"FSI {r['fsi_h'] * 1e6:.0f} µm on Γ / {FSI_SHIPPED * 1e6:.0f} µm in the biofilm / "
            f"{2 * FSI_SHIPPED * 1e6:.0f} µm in the wake" if r["kind"] == "fsisurface" else
            f"FSI {r['fsi_h'] * 1e6:.0f} µm (wake {2 * r['fsi_h'] * 1e6:.0f} µm)")
     if r["kind"] == "coincident":
@@ -447,11 +456,10 @@ def _pair(r: dict) -> str:
 
 def presets(rows: list[dict]) -> dict:
     """The reference pair and the cheapest pairs within the full and quick tolerances of it."""
-    fine = series(rows, "coupled", FSI_FINE)
-    if not fine:
-        return {}
-    ref = fine[0]
     cand = [r for r in rows if r["kind"] in ("coupled", "fsisurface", "coincident")]
+    if not cand:
+        return {}
+    ref = min(cand, key=lambda r: (r["fsi_h"], r["h"], r["kind"] != "coupled"))
 
     def dev(r):
         return max(abs(r[q] / ref[q] - 1) for q in ("Sh_mean", "Sh_tail"))
@@ -462,7 +470,29 @@ def presets(rows: list[dict]) -> dict:
         out[name] = min(ok, key=_cost)["name"] if ok else None
     out["deviation"] = {r["name"]: {q: r[q] / ref[q] - 1 for q in ("Sh_mean", "Sh_head", "Sh_tail")}
                         for r in cand}
+    out["candidates"] = [r["name"] for r in sorted(cand, key=_cost)]
     return out
+
+
+def presets_markdown(data: dict) -> str:
+    """Every mesh pair, cheapest first, against the reference pair."""
+    pre = data.get("presets") or {}
+    if not pre:
+        return ""
+    by = {r["name"]: r for r in data["rows"]}
+    lines = [("| flow (FSI) mesh and transport mesh | FSI unknowns | concentration unknowns | Sh̄₀ | vs reference "
+              "| Sh̄_head | vs reference | Sh̄_tail | vs reference | balance / uptake |"),
+             "|---|---|---|---|---|---|---|---|---|---|"]
+    for n in pre["candidates"]:
+        r, d = by[n], pre["deviation"][n]
+        tags = [t for t, k in (("reference", "reference"), ("full preset", "full"), ("quick preset", "quick"))
+                if n == pre.get(k)]
+        mark = f" **({', '.join(tags)})**" if tags else ""
+        lines.append(f"| {_pair(r)}{mark} | {r['unknowns']['fsi']} | {r['unknowns']['concentration']} | "
+                     f"{r['Sh_mean']:.3f} | {100 * d['Sh_mean']:+.1f} % | {r['Sh_head']:.2f} | "
+                     f"{100 * d['Sh_head']:+.1f} % | {r['Sh_tail']:.3f} | {100 * d['Sh_tail']:+.1f} % | "
+                     f"{format_cell(r['balance_relative'])} |")
+    return "\n".join(lines)
 
 
 def _band(bands: dict, series_name: str, q: str) -> dict | None:
@@ -505,7 +535,7 @@ def recommendation(data: dict) -> str:
                     + "Refining the FSI mesh: " + "; ".join(parts) + ". The tail's Sh̄ and the uptake hardly "
                     "move (the table below): what the 20 µm FSI mesh misses is the velocity boundary layer "
                     "at the front of the head, where the concentration layer sits in it.")
-    sf = [r for r in rows if r["kind"] == "fsisurface"]
+    sf = [r for r in rows if r["kind"] == "fsisurface" and r["fsi_h"] == FSI_FINE]
     for r in sf:
         ref = next((x for x in series(rows, "coupled", FSI_FINE) if x["f"] == r["f"]), None)
         if ref:
@@ -517,9 +547,23 @@ def recommendation(data: dict) -> str:
                         f"{c20[0]['unknowns']['fsi'] if c20 else '—'}).")
     if pre.get("reference"):
         ref = by[pre["reference"]]
+        surf = ref["kind"] == "fsisurface"
         uf = next((v.get("Sh_mean", {}).get("uncertainty") for k, v in fs.items()
-                   if f"transport {ref['h'] * 1e6:.3g} µm" in k), None)
+                   if k.endswith(f"transport {ref['h'] * 1e6:.3g} µm") and (" on Γ only" in k) == surf), None)
+        s3ref = s3.get(ref["f"])
+        text.append(f"- **Reference pair** ({_pair(ref)}): Sh̄₀ = {ref['Sh_mean']:.3f}, Sh̄_head = {ref['Sh_head']:.2f}, "
+                    f"Sh̄_tail = {ref['Sh_tail']:.3f}"
+                    + (f"; stage 3 on the same transport mesh, its flow solved there: {s3ref['Sh_mean']:.3f}, "
+                       f"{s3ref['Sh_head']:.2f}, {s3ref['Sh_tail']:.3f} ({100 * (ref['Sh_mean'] / s3ref['Sh_mean'] - 1):+.2f} % "
+                       "on Sh̄₀)" + (": carrying the flow over from the FSI mesh costs little that shows"
+                                    if abs(ref["Sh_mean"] / s3ref["Sh_mean"] - 1) < FULL_TOLERANCE else
+                                    ": the reference's flow is not resolved enough") if s3ref else "")
+                    + (f". Its flow-mesh band (the FSI series ending in it) {_pct(uf['relative'])} "
+                       f"(**{uf['status']}**)" if uf else "") + ".")
         ut = _band(bands, "coupled, FSI 20 µm", "Sh_mean")
+        if ut and c20:  # the reference's transport level against the finest one (shipped FSI mesh), plus its band
+            at = next((r for r in c20 if r["f"] == ref["f"]), None)
+            ut = dict(ut, relative=ut["relative"] + (abs(at["Sh_mean"] / c20[0]["Sh_mean"] - 1) if at else math.nan))
         for name, tol in (("full", FULL_TOLERANCE), ("quick", QUICK_TOLERANCE)):
             r = by.get(pre.get(name))
             if r is None:
@@ -528,8 +572,9 @@ def recommendation(data: dict) -> str:
             d = pre["deviation"][r["name"]]
             unc = ""
             if uf and ut:
-                unc = (f"; the reference itself carries the FSI mesh band {_pct(uf['relative'])} and the "
-                       f"transport band {_pct(ut['relative'])} (finest transport level, shipped FSI mesh), "
+                unc = (f"; the reference itself carries its flow-mesh band {_pct(uf['relative'])} and a "
+                       f"transport error {_pct(ut['relative'])} (its transport level against the finest on the "
+                       "shipped FSI mesh, plus that one's band), "
                        f"together ±{_pct(uf['relative'] + ut['relative'])} (linear sum) on Sh̄₀")
             text.append(f"- **{name.title()} preset** (the cheapest pair within {100 * tol:g} % of the reference "
                         f"on Sh̄₀ and Sh̄_tail): {_pair(r)}. Sh̄₀ = {r['Sh_mean']:.2f} "
@@ -594,9 +639,10 @@ def report(data: dict) -> str:
              + series(rows, "coupled", FSI_FINE)
              + series(rows, "stage3", None) + [r for r in rows if r["kind"] in ("fsisurface", "coincident", "farfield")])
     cmd = "python -m verification.stage4b_mesh" + (" --quick" if data["quick"] else "")
-    parts = [f"_Made by `{cmd}` ({data['wall_s']:.0f} s wall time"
+    parts = [f"_Made by `{cmd}` (its cases' wall times sum to {data['wall_s']:.0f} s"
              + ("; **quick preset: coarse levels only**" if data["quick"] else "") + ")._\n",
              "#### Recommendation\n", recommendation(data), "",
+             "#### Every mesh pair against the reference, cheapest first\n", presets_markdown(data), "",
              "#### Static start per transport mesh\n", results_markdown(order), "",
              "#### What it costs\n", cost_markdown(order), "",
              "#### Mesh bands (formal order 2, as stage 3)\n", bands_markdown(data["bands"]), "",
@@ -635,6 +681,9 @@ def run(out: Path, quick: bool = False, resume: bool = False, quiet: bool = Fals
     for rs in fsi_series(rows).values():
         sizes = "/".join(f"{r['fsi_h'] * 1e6:.0f}" for r in rs)
         bands[f"FSI mesh {sizes} µm at transport {rs[0]['h'] * 1e6:.3g} µm"] = assess(rs, size="fsi_h")
+    for rs in fsi_series(rows, surface=True).values():
+        sizes = "/".join(f"{r['fsi_h'] * 1e6:.0f}" for r in rs)
+        bands[f"FSI mesh {sizes} µm on Γ only at transport {rs[0]['h'] * 1e6:.3g} µm"] = assess(rs, size="fsi_h")
     data = {"quick": quick, "formal_order": FORMAL_ORDER, "rows": rows, "bands": bands,
             "interpolation_effect": interpolation_effect(rows), "fsi_sensitivity": fsi_sensitivity(rows),
             "presets": presets(rows),
