@@ -122,29 +122,50 @@ def interface_nodal_flux(problem, c: np.ndarray, interface_facets: np.ndarray,
     storage term (the biofilm's Galerkin mass; the whole problem's mass with its SUPG part), so
     q is what enters the biofilm, part of which it stores.
     """
-    from skfem import Basis
-
     basis = problem.basis
     dofs = basis.get_dofs(interface_facets).all()
-    bB = Basis(problem.mesh, problem.element, quadrature=basis.quadrature, elements=biofilm_elements)
-    DB = problem._D[biofilm_elements]
-
-    @BilinearForm
-    def diffusion(u, v, w):
-        return w["D"] * dot(grad(u), grad(v))
-
-    rB = asm(diffusion, bB, D=DB) @ c + problem.reaction(c, jacobian=False)[0]
+    KB, MB = _biofilm_operators(problem, biofilm_elements)
+    rB = KB @ c + problem.reaction(c, jacobian=False)[0]
     r = problem.residual(c, t, dcdt)
     if dcdt is not None:
-        rB = rB + asm(BilinearForm(lambda u, v, w: u * v), bB) @ dcdt
+        rB = rB + MB @ dcdt
         r = r + problem.mass_matrix() @ dcdt
     return dofs, rB[dofs] - r[dofs]
 
 
+def _cache(problem) -> dict:
+    """Operators of a problem that the diagnostics reuse (a replayed phase's problem is sampled
+    every period: its facet bases and biofilm matrices are built once)."""
+    return problem.__dict__.setdefault("_op_cache", {})
+
+
+def _biofilm_operators(problem, biofilm_elements: np.ndarray):
+    """(diffusion, mass) matrices of the biofilm elements only (full DOF numbering)."""
+    from skfem import Basis
+
+    key = ("biofilm_operators", hash(np.asarray(biofilm_elements).tobytes()))
+    cache = _cache(problem)
+    if key not in cache:
+        bB = Basis(problem.mesh, problem.element, quadrature=problem.basis.quadrature,
+                   elements=biofilm_elements)
+
+        @BilinearForm
+        def diffusion(u, v, w):
+            return w["D"] * dot(grad(u), grad(v))
+
+        cache[key] = (asm(diffusion, bB, D=problem._D[biofilm_elements]).tocsr(),
+                      asm(BilinearForm(lambda u, v, w: u * v), bB).tocsr())
+    return cache[key]
+
+
 def facet_mass(problem, facets: np.ndarray) -> "object":
     """Boundary mass matrix ∫_Γ u v ds on ``facets`` (full DOF numbering, CSR)."""
-    fb = FacetBasis(problem.mesh, problem.element, facets=facets, intorder=2 * problem.order + 2)
-    return asm(BilinearForm(lambda u, v, w: u * v), fb).tocsr()
+    key = ("facet_mass", hash(np.asarray(facets).tobytes()))
+    cache = _cache(problem)
+    if key not in cache:
+        fb = FacetBasis(problem.mesh, problem.element, facets=facets, intorder=2 * problem.order + 2)
+        cache[key] = asm(BilinearForm(lambda u, v, w: u * v), fb).tocsr()
+    return cache[key]
 
 
 def sherwood(problem, c: np.ndarray, surfaces: dict[str, np.ndarray], biofilm_elements: np.ndarray,
@@ -355,11 +376,16 @@ def global_balance(problem, c: np.ndarray, velocity: np.ndarray, boundaries: Seq
         r = r + problem.mass_matrix() @ dcdt
     seen = np.zeros(problem.ndofs, dtype=bool)
     conv, diff, total = {}, {}, {}
+    cache = _cache(problem)
     for name in boundaries:
         facets = np.asarray(mesh.boundaries[name])
-        fb = FacetBasis(mesh, problem.element, facets=facets, intorder=2 * problem.order + 4)
-        bq = np.asarray(fb.with_element(elem).interpolate(velocity).value)
-        cq = np.asarray(fb.interpolate(c).value)
+        key = ("balance_facets", name, type(elem).__name__)
+        if key not in cache:
+            fb = FacetBasis(mesh, problem.element, facets=facets, intorder=2 * problem.order + 4)
+            cache[key] = (fb, fb.with_element(elem))
+        fb, fbv = cache[key]
+        bq = np.asarray(fbv.interpolate(velocity))
+        cq = np.asarray(fb.interpolate(c))
         conv[name] = -float(np.sum(cq * np.einsum("ieq,ieq->eq", bq, fb.normals) * fb.dx))
         d = problem.basis.get_dofs(facets).all()
         d = d[~seen[d]]
@@ -371,7 +397,10 @@ def global_balance(problem, c: np.ndarray, velocity: np.ndarray, boundaries: Seq
     U = uptake(problem, c) if uptake_total is None else float(uptake_total)
     S = float(problem.load(t).sum())
     imbalance = sum(total.values()) + S - U - storage_rate
-    vb = problem.basis.with_element(elem)
+    key = ("balance_volume", type(elem).__name__)
+    if key not in cache:
+        cache[key] = problem.basis.with_element(elem)
+    vb = cache[key]
     g = vb.interpolate(velocity).grad
     div = np.asarray(g[0, 0] + g[1, 1])
     cq = np.asarray(problem.basis.interpolate(c).value)

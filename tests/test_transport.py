@@ -77,3 +77,28 @@ def test_supg_consistency_p2_exact_quadratic():
                           dirichlet={k: (lambda x: c(x)) for k in m.boundaries}, source=f)
     r = newton(pr.residual, pr.jacobian, pr.dirichlet_values(), pr.free, linear=True)
     assert np.abs(r.x - c(pr.basis.doflocs)).max() < 1e-10
+
+
+@pytest.mark.parametrize("order", [1, 2])
+@pytest.mark.parametrize("convection", [False, True])
+def test_sparse_reaction_operators_equal_the_forms(order, convection):
+    """The reaction residual and Jacobian by the cached sparse quadrature operators equal those
+    assembled by skfem forms (Galerkin, SUPG-weighted and SUPG-only parts), on a curved mesh with
+    the uptake on half the elements."""
+    from skfem import MeshTri
+    from skfem.mesh import MeshTri2
+
+    from streamer.physics.kinetics import Kinetics
+    from streamer.physics.transport import TransportProblem
+
+    mesh = MeshTri2.from_mesh(MeshTri.init_tensor(np.linspace(0, 1, 7), np.linspace(0, 1, 7)))
+    mesh = mesh.with_boundaries({"all": lambda x: np.ones(x.shape[1], dtype=bool)})
+    vel = (lambda x: np.array([1.0 + 0 * x[0], 0.5 + 0 * x[1]])) if convection else None
+    pr = TransportProblem(mesh, order=order, diffusivity=1e-2, kinetics=Kinetics("monod", 1.0, 0.3),
+                          velocity=vel, reactive=np.arange(0, mesh.t.shape[1], 2), dirichlet={"all": 1.0})
+    c = 0.5 + 0.3 * np.random.default_rng(0).random(pr.ndofs)
+    for supg_only in ([False, True] if convection else [False]):
+        r1, J1 = pr._reaction_quadrature(c, True, supg_only)
+        r2, J2 = pr._reaction_quadrature_forms(c, True, supg_only)
+        np.testing.assert_allclose(r1, r2, rtol=0, atol=1e-13 * np.abs(r2).max())
+        assert abs(J1 - J2).max() <= 1e-13 * abs(J2).max()

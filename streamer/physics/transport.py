@@ -350,7 +350,45 @@ class TransportProblem:
             return r, J
         return self._reaction_quadrature(c, jacobian, supg_only=False)
 
+    def _reaction_operators(self, supg_only: bool):
+        """Sparse (B, T) on the reactive elements' quadrature points: (B c)_q = c_h(x_q) and
+        T R = ∫ R (test function), the test function v, v + τ b·∇v or (``supg_only``) τ b·∇v;
+        built once per problem, so a reaction residual is two sparse products."""
+        key = ("reaction_ops", supg_only)
+        cache = self.__dict__.setdefault("_op_cache", {})
+        if key in cache:
+            return cache[key]
+        basis = self.basis
+        el = np.flatnonzero(self._chi[:, 0] > 0)
+        nq = basis.X.shape[1]
+        rows = np.arange(el.size)[:, None] * nq + np.arange(nq)[None, :]  # (nel_r, nq)
+        phi = np.array([np.asarray(b[0])[el] for b in basis.basis])  # (nloc, nel_r, nq)
+        dofs = basis.element_dofs[:, el]  # (nloc, nel_r)
+        M = el.size * nq
+        r_idx = np.broadcast_to(rows[None], phi.shape).ravel()
+        c_idx = np.broadcast_to(dofs[:, :, None], phi.shape).ravel()
+        B = sp.csr_matrix((phi.ravel(), (r_idx, c_idx)), shape=(M, self.ndofs))
+        dx = basis.dx[el]
+        if self._tau_qp is None:
+            test = phi
+        else:
+            bg = np.array([np.einsum("ieq,ieq->eq", self._b[:, el], b[0].grad[:, el]) for b in basis.basis])
+            sup = self._tau_qp[el][None] * bg
+            test = sup if supg_only else phi + sup
+        T = sp.csr_matrix(((test * dx[None]).ravel(), (c_idx, r_idx)), shape=(self.ndofs, M))
+        cache[key] = (B, T, el)
+        return cache[key]
+
     def _reaction_quadrature(self, c, jacobian, supg_only):
+        B, T, el = self._reaction_operators(supg_only)
+        cq = B @ c
+        Rq = self.kinetics(cq)
+        r = T @ Rq
+        J = (T @ sp.diags(self.kinetics.derivative(cq)) @ B).tocsr() if jacobian else None
+        return r, J
+
+    def _reaction_quadrature_forms(self, c, jacobian, supg_only):
+        """The same by skfem forms (the reference for the sparse operators' test)."""
         cq = np.array(self.basis.interpolate(c))
         Rq = self._chi * self.kinetics(cq)
         dRq = self._chi * self.kinetics.derivative(cq)
