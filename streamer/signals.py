@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["periodic_stats", "onset_time"]
+__all__ = ["periodic_stats", "onset_time", "envelope", "growth_rate"]
 
 
 def _maxima(t: np.ndarray, y: np.ndarray, prominence: float) -> tuple[np.ndarray, np.ndarray]:
@@ -98,3 +98,41 @@ def onset_time(t, y, reference: float, amplitude: float, fraction: float = 0.1) 
         return float("nan")
     hit = np.nonzero(dev > fraction * amplitude)[0]
     return float(t[hit[0]]) if hit.size else float("nan")
+
+
+def envelope(t, y, rel_prominence: float = 0.2) -> tuple[np.ndarray, np.ndarray]:
+    """The oscillation's amplitude period by period: half the range of ``y`` between each pair
+    of successive maxima (found as in :func:`periodic_stats`), at the period's mid time.
+
+    Returns ``(t_mid, amplitude)``, empty arrays for a signal with fewer than two clear maxima.
+    """
+    t = np.asarray(t, dtype=float)
+    y = np.asarray(y, dtype=float)
+    if y.size < 5:
+        return np.empty(0), np.empty(0)
+    half = y[y.size // 2:]
+    span = float(half.max() - half.min())
+    if span <= 1e-9 * max(float(np.abs(half).max()), 1e-300):
+        return np.empty(0), np.empty(0)
+    tm, _ = _maxima(t, y, rel_prominence * span)
+    tc, amp = [], []
+    for a, b in zip(tm[:-1], tm[1:]):
+        sel = (t >= a) & (t <= b)
+        tc.append(0.5 * (a + b))
+        amp.append(0.5 * float(np.ptp(y[sel])))
+    return np.array(tc), np.array(amp)
+
+
+def growth_rate(t, y, periods: int = 5) -> float:
+    """Exponential growth rate [1/s] of the oscillation's amplitude over its last ``periods``
+    periods: the least-squares slope of ln(amplitude) against time (:func:`envelope`).
+
+    Positive: still growing; negative: decaying; near zero against the frequency: a limit cycle.
+    NaN with fewer than two periods' amplitudes.
+    """
+    tc, amp = envelope(t, y)
+    tc, amp = tc[-periods:], amp[-periods:]
+    ok = amp > 0
+    if ok.sum() < 2:
+        return float("nan")
+    return float(np.polyfit(tc[ok], np.log(amp[ok]), 1)[0])

@@ -2,7 +2,7 @@
 
 import numpy as np
 
-from streamer.signals import onset_time, periodic_stats
+from streamer.signals import envelope, growth_rate, onset_time, periodic_stats
 
 
 def test_sine_limit_cycle():
@@ -42,3 +42,30 @@ def test_onset():
     y = np.clip(y, -1, 1)
     # |y| first exceeds 0.1 when exp(20 t) ≈ 100 (t ≈ 0.23), near a crest of the sine
     assert 0.2 < onset_time(t, y, 0.0, 1.0) < 0.26
+
+
+def test_envelope_and_growth_rate_of_a_growing_oscillation():
+    t = np.linspace(0.0, 2.0, 20001)
+    y = 0.5 + 1e-2 * np.exp(1.5 * t) * np.sin(2 * np.pi * 10.0 * t)
+    tc, amp = envelope(t, y)
+    # maxima count once they rise 20 % of the second half's range: the last ~11 of 20 periods
+    assert tc.size >= 10 and np.allclose(np.diff(tc), 0.1, rtol=1e-3)
+    # half the range over one period: the true envelope at mid-period within its change over
+    # half a period, exp(sigma T / 2) - 1 = 7.8 %; the ratio is the same in every period
+    ratio = amp / (1e-2 * np.exp(1.5 * tc))
+    assert np.all(np.abs(ratio - 1) < np.expm1(1.5 * 0.05)) and np.ptp(ratio) < 1e-6
+    assert abs(growth_rate(t, y) - 1.5) < 1e-6
+
+
+def test_growth_rate_of_a_limit_cycle_and_a_decay():
+    t = np.linspace(0.0, 2.0, 20001)
+    # the sampled extremes are within (pi f dt)^2 / 2 = 5e-6 of the true ones: over the last five
+    # periods (0.4 s) the slope of ln(amplitude) is within ~2.5e-5 of zero
+    assert abs(growth_rate(t, np.sin(2 * np.pi * 10.0 * t))) < 1e-4
+    assert abs(growth_rate(t, np.exp(-2.0 * t) * np.sin(2 * np.pi * 10.0 * t)) + 2.0) < 1e-4
+
+
+def test_envelope_of_a_steady_signal_is_empty():
+    t = np.linspace(0.0, 1.0, 101)
+    tc, amp = envelope(t, np.full_like(t, 3.0))
+    assert tc.size == 0 and amp.size == 0 and np.isnan(growth_rate(t, np.full_like(t, 3.0)))

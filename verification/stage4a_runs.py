@@ -9,6 +9,16 @@ frequency over the last period of the tip displacement, drag and lift (Turek–H
 definitions, :func:`streamer.signals.periodic_stats`) beside the benchmark's values for
 ``turek-hron-*`` scenes, and a figure of the series. Writes ``report.md``, ``runs.json`` and
 the figures into ``--out``.
+
+The streamer's runs (scenes ``standard`` and ``rigid-unsteady`` and their variants) get a
+table of their own: the tail construction, E, the tip's frequency and amplitude over the last
+period, the growth rate of the oscillation's amplitude over the last five periods
+(:func:`streamer.signals.growth_rate`: near zero on a limit cycle), the time ``t90`` at which
+the tip first swings out to 90 % of its last-period amplitude (:func:`streamer.signals.onset_time`
+with ``fraction = 0.9``; the runs are seeded with ``numerics.fsi.kick``, so the paper's onset
+from solver noise, ≈ 0.08 s, has no counterpart), the mean drag against the rigid streamer's
+run on the same mesh and tail, and the smallest det F of the mesh map and of the solid over the
+run; and whether the rigid streamer's wake sheds (its lift oscillation grows or decays).
 """
 
 from __future__ import annotations
@@ -20,7 +30,7 @@ from pathlib import Path
 
 import numpy as np
 
-from streamer.signals import periodic_stats
+from streamer.signals import growth_rate, onset_time, periodic_stats
 
 from .turek_hron import QUANTITIES, reference
 
@@ -29,6 +39,34 @@ def _series(folder: Path) -> dict[str, np.ndarray]:
     with open(folder / "series.csv") as fh:
         rows = list(csv.DictReader(fh))
     return {k: np.array([float(r[k]) for r in rows]) for k in rows[0]}
+
+
+def tail_label(geometry: dict) -> str:
+    """The tail construction of a run, in words: "teardrop" (tangent, straight, ``root_width = 0``;
+    runs made before the construction keys existed had it too) or its attachment, taper, root
+    width and tip radius."""
+    tail = geometry.get("tail", {})
+    if tail.get("shape") != "tapered":
+        return str(tail.get("shape", "–"))
+    if "attachment" not in tail or tail["root_width"] == 0:
+        return "teardrop"
+    d = geometry["head"]["diameter"]
+    return (f"{tail['attachment']}, {tail['taper']}, w = {tail['root_width'] / d:.3g} d, "
+            f"r = {tail['tip_radius'] * 1e6:.3g} µm")
+
+
+def _streamer(scene: dict, s: dict[str, np.ndarray], stats: dict) -> dict:
+    """The streamer-specific numbers of one run (module docstring)."""
+    t = s["t"]
+    out = {"tail": tail_label(scene["geometry"]), "structure": scene["physics"]["structure"],
+           "E": scene["materials"]["biofilm"]["youngs_modulus"],
+           "min_det_fluid": float(np.min(s["min_det_fluid"])) if "min_det_fluid" in s else None,
+           "min_det_solid": float(np.min(s["min_det_solid"])) if "min_det_solid" in s else None,
+           "growth": {k: growth_rate(t, s[k]) for k in ("tip_uy", "lift") if k in s}}
+    uy = stats.get("tip_uy")
+    out["t90"] = (onset_time(t, s["tip_uy"], s["tip_uy"][0], uy["amplitude"], fraction=0.9)
+                  if uy and out["structure"] == "elastic" else float("nan"))
+    return out
 
 
 def analyse(folder: Path) -> dict:
@@ -48,6 +86,8 @@ def analyse(folder: Path) -> dict:
             st = periodic_stats(t, s[key])
             out["stats"][key] = st
     name = scene["name"]
+    if not name.startswith("turek-hron-"):
+        out["streamer"] = _streamer(scene, s, out["stats"])
     if name.startswith("turek-hron-"):
         ref = reference()[name.split("-")[-1].upper()]["values"]
         out["reference"] = {QUANTITIES[q]: v for q, v in ref.items()}
@@ -80,6 +120,60 @@ def _fmt(x, spec=".4g"):
     return "–" if x is None or not np.isfinite(x) else format(x, spec)
 
 
+def _same_setup(a: dict, b: dict) -> bool:
+    return a["mesh"] == b["mesh"] and a["dt"] == b["dt"] and a["streamer"]["tail"] == b["streamer"]["tail"]
+
+
+def streamer_table(results: list[dict]) -> list[str]:
+    """The streamer runs side by side (module docstring); empty without any."""
+    runs = [r for r in results if "streamer" in r]
+    if not runs:
+        return []
+    rigid = [r for r in runs if r["streamer"]["structure"] == "rigid"]
+    lines = ["## The streamer", "",
+             "Tip motion over the last period (transverse displacement `tip_uy`); growth rate σ of the "
+             "amplitude over the last five periods (σ ≈ 0: a limit cycle; ln 2 / σ is the doubling "
+             "time); t₉₀: the tip first swings out to 90 % of its last-period amplitude.", "",
+             "| run | tail | E [Pa] | t_end [s] | frequency [Hz] | amplitude [µm] | limit cycle | σ [1/s] | t₉₀ [s] |",
+             "|---|---|---|---|---|---|---|---|---|"]
+    for r in runs:
+        st, sr = r["stats"].get("tip_uy", {}), r["streamer"]
+        if sr["structure"] == "rigid":
+            lines.append(f"| `{r['folder']}` | {sr['tail']} | rigid | {r['t_end']:.3g} | – | – | – | – | – |")
+            continue
+        lines.append(f"| `{r['folder']}` | {sr['tail']} | {sr['E']:g} | {r['t_end']:.3g} | "
+                     f"{_fmt(st.get('frequency'), '.4g')} | {_fmt(1e6 * st.get('amplitude', np.nan), '.3g')} | "
+                     f"{'yes' if st.get('periodic') else 'no'} | {_fmt(sr['growth'].get('tip_uy'), '.3g')} | "
+                     f"{_fmt(sr['t90'], '.3g')} |")
+    lines += ["", "Drag (mean over the last period; for a steady run its last value) against the rigid "
+              "streamer's on the same mesh, Δt and tail; the lift's amplitude and growth rate; the "
+              "smallest det F of the mesh map (fluid) and of the solid over the whole run.", "",
+              "| run | drag [N/m] | drag / rigid | lift ampl. [N/m] | lift σ [1/s] | min det F fluid | min det F solid |",
+              "|---|---|---|---|---|---|---|"]
+    for r in runs:
+        sr, d, li = r["streamer"], r["stats"].get("drag", {}), r["stats"].get("lift", {})
+        ref = [q for q in rigid if _same_setup(q, r)]
+        ratio = d["mean"] / ref[0]["stats"]["drag"]["mean"] if ref and d else float("nan")
+        lines.append(f"| `{r['folder']}` | {_fmt(d.get('mean'), '.4g')} | {_fmt(ratio, '.4f')} | "
+                     f"{_fmt(li.get('amplitude'), '.3g')} | {_fmt(sr['growth'].get('lift'), '.3g')} | "
+                     f"{_fmt(sr['min_det_fluid'], '.4f')} | {_fmt(sr['min_det_solid'], '.4f')} |")
+    for q in rigid:
+        g = q["streamer"]["growth"].get("lift", float("nan"))
+        li = q["stats"].get("lift", {})
+        if not np.isfinite(g):
+            verdict = "its lift does not oscillate: the wake is steady, it does not shed"
+        elif li.get("periodic"):
+            verdict = f"its lift is on a limit cycle at {li['frequency']:.4g} Hz: the wake sheds"
+        elif g < 0:
+            verdict = (f"its lift oscillation (the seed's) decays at σ = {g:.3g} 1/s: the wake does not shed "
+                       f"(by t = {q['t_end']:.3g} s)")
+        else:
+            verdict = (f"its lift oscillation grows at σ = {g:.3g} 1/s: the wake is starting to shed "
+                       f"(not yet on a limit cycle at t = {q['t_end']:.3g} s)")
+        lines += ["", f"The rigid streamer `{q['folder']}`: {verdict}."]
+    return lines + [""]
+
+
 def report(results: list[dict]) -> str:
     lines = ["# Stage 4a: long runs", "",
              "Made by `python -m verification.stage4a_runs` from the output folders of the `streamer run` "
@@ -87,11 +181,13 @@ def report(results: list[dict]) -> str:
              "(Turek–Hron's definitions); *periodic* means the last two periods agree within 2 % in length "
              "and 5 % in range — otherwise the run has not reached its limit cycle and its numbers are "
              "not benchmark values.", ""]
+    lines += streamer_table(results)
     for r in results:
         m = r["mesh"]
         cmd = r.get("command")
+        tail = f" ({r['streamer']['tail']} tail)" if "streamer" in r else ""
         lines += [f"## {r['scene']} — `{r['folder']}`", ""] + ([f"`{cmd}`", ""] if cmd else []) + [
-                  f"Run folder `{r['folder']}`: Δt = {r['dt']:g} s, {r['steps']} steps to t = {r['t_end']:.4g} s, "
+                  f"Run folder `{r['folder']}`{tail}: Δt = {r['dt']:g} s, {r['steps']} steps to t = {r['t_end']:.4g} s, "
                   f"mesh sizes interface {m['interface_size']:g} m / wake {m['wake_size']:g} m / far "
                   f"{m['far_size']:g} m, unknowns {json.dumps(r['unknowns'])}, wall time {r['wall_s'] / 60:.1f} min"
                   + (f" ({r['wall_s'] / r['t_end'] / 60:.1f} min per simulated second)." if r["t_end"] > 0

@@ -1,0 +1,89 @@
+"""The stage 4a report scripts on synthetic run folders (no solve)."""
+
+import csv
+import json
+
+import numpy as np
+
+from verification import stage4a_refinement as ref
+from verification import stage4a_runs as runs
+
+HEAD = {"center": [1.5e-3, 1.5e-3], "diameter": 3.33e-4}
+
+
+def _folder(path, t, uy, drag, lift, structure="elastic", E=4000.0, tail=None):
+    path.mkdir(parents=True)
+    tail = tail or {"shape": "tapered", "length": 1.4985e-3, "tip_radius": 2e-5, "attachment": "rear",
+                    "root_width": 0.75 * 3.33e-4, "taper": "straight"}
+    scene = {"name": "standard" if structure == "elastic" else "rigid-unsteady",
+             "geometry": {"kind": "channel", "head": HEAD, "tail": tail},
+             "physics": {"structure": structure}, "materials": {"biofilm": {"youngs_modulus": E}},
+             "numerics": {"time": {"dt": float(t[1] - t[0])},
+                          "mesh": {"interface_size": 4e-5, "wake_size": 8e-5, "far_size": 2.5e-4}}}
+    (path / "summary.json").write_text(json.dumps({"scene": scene, "unknowns": {"fsi": 100}, "failures": {},
+                                                    "results": {"command": "streamer run standard"}}))
+    with open(path / "series.csv", "w", newline="") as fh:
+        w = csv.writer(fh)
+        w.writerow(["t", "drag", "lift", "tip_ux", "tip_uy", "min_det_fluid", "min_det_solid", "wall_s"])
+        for k in range(t.size):
+            w.writerow([t[k], drag[k], lift[k], 0.0, uy[k], 1 - 0.1 * abs(uy[k]) / 1e-5, 1.0, 0.5 * k])
+    return path
+
+
+def test_analyse_level_cuts_the_window_and_measures_the_tip(tmp_path):
+    t = np.arange(0, 0.2 + 1e-12, 1e-4)
+    uy = 1e-6 * np.exp(20 * t) * np.sin(2 * np.pi * 200 * t)
+    f = _folder(tmp_path / "a", t, uy, 0.03 + 0 * t, 1e-3 * np.sin(2 * np.pi * 200 * t))
+    r = ref.analyse_level(f, 0.1)
+    assert abs(r["t_end"] - 0.1) < 1e-9 and r["steps"] == 1000
+    assert abs(r["frequency"] / 200 - 1) < 1e-3 and abs(r["growth"] - 20) < 0.1
+    assert not r["periodic"]  # growing: not a limit cycle
+    # the last period before t = 0.1 s: the amplitude near 1e-6 exp(20 * 0.0975)
+    assert abs(r["amplitude"] / (1e-6 * np.exp(20 * 0.0975)) - 1) < 0.06
+    assert r["s_per_step"] == 0.5
+
+
+def test_quick_uncertainty_bounds_the_quick_level_error():
+    """phi(dt, h) = phi* + a dt^2 + b h^2 exactly: both studies asymptotic, and the combined
+    half-width at the quick settings bounds its distance to phi*."""
+    def phi(dt, h, star, a, b):
+        return star + a * dt**2 + b * h**2
+
+    def study(kind, levels):
+        rows = []
+        for v in levels:
+            dt, h = (v, ref.QUICK_H) if kind == "dt" else (ref.QUICK_DT, v)
+            rows.append({"level": v, "frequency": phi(dt, h, 200.0, -1e8, 3e9),
+                         "amplitude": phi(dt, h, 1e-5, -20.0, 5e2)})
+        return {"kind": kind, "levels": rows, "bands": {q: b.as_dict() for q, b in ref.assess(kind, rows).items()}}
+
+    studies = {"dt": study("dt", [4e-4, 2e-4, 1e-4]), "mesh": study("mesh", [6e-5, 4e-5, 2.7e-5])}
+    for kind, st in studies.items():
+        assert all(b["status"] == "asymptotic" for b in st["bands"].values()), kind
+    u = ref.quick_uncertainty(studies)
+    assert set(u) == {"frequency", "amplitude"}
+    for q, star in (("frequency", 200.0), ("amplitude", 1e-5)):
+        x = u[q]
+        assert x.components["time"] > 0 and x.components["mesh"] > 0
+        assert x.combined >= abs(x.value - star), q
+
+
+def test_streamer_table_drag_against_the_rigid_run_and_the_shedding_verdict(tmp_path):
+    t = np.arange(0, 0.1 + 1e-12, 2e-4)
+    uy = 2e-5 * np.sin(2 * np.pi * 180 * t)
+    a = _folder(tmp_path / "el", t, uy, 0.031 + 0.001 * np.sin(2 * np.pi * 360 * t),
+                1e-3 * np.sin(2 * np.pi * 180 * t))
+    b = _folder(tmp_path / "rig", t, 0 * t, 0.03 + 0 * t, 1e-4 * np.exp(-50 * t) * np.sin(2 * np.pi * 150 * t),
+                structure="rigid")
+    c = _folder(tmp_path / "old", t, uy, 0.031 + 0 * t, 0 * t,
+                tail={"shape": "tapered", "length": 1.4985e-3, "tip_radius": 2e-5})
+    res = [runs.analyse(p) for p in (a, b, c)]
+    assert [r["streamer"]["tail"] for r in res] == ["rear, straight, w = 0.75 d, r = 20 µm"] * 2 + ["teardrop"]
+    text = "\n".join(runs.streamer_table(res))
+    row = next(line for line in text.splitlines() if line.startswith("| `el` | 0.031"))
+    # mean drag 0.031 against the rigid 0.030; the sampled extremes of the drag's oscillation
+    # (1e-3 at 360 Hz, sampled at 0.2 ms) are within (pi f dt)^2 = 5e-3 of its amplitude
+    assert abs(float(row.split("|")[3]) - 0.031 / 0.030) < 2e-4
+    old = next(line for line in text.splitlines() if line.startswith("| `old` | 0.031"))
+    assert "| – |" in old  # no rigid run with the teardrop: no ratio
+    assert "does not shed" in text and "decays at σ = -50" in text
