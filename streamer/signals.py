@@ -8,9 +8,11 @@ each discrete maximum and its two neighbours).
 
 from __future__ import annotations
 
+import itertools
+
 import numpy as np
 
-__all__ = ["periodic_stats", "onset_time", "envelope", "growth_rate"]
+__all__ = ["envelope", "growth_rate", "onset_time", "periodic_stats"]
 
 
 def _maxima(t: np.ndarray, y: np.ndarray, prominence: float) -> tuple[np.ndarray, np.ndarray]:
@@ -116,7 +118,7 @@ def envelope(t, y, rel_prominence: float = 0.2) -> tuple[np.ndarray, np.ndarray]
         return np.empty(0), np.empty(0)
     tm, _ = _maxima(t, y, rel_prominence * span)
     tc, amp = [], []
-    for a, b in zip(tm[:-1], tm[1:]):
+    for a, b in itertools.pairwise(tm):
         sel = (t >= a) & (t <= b)
         tc.append(0.5 * (a + b))
         amp.append(0.5 * float(np.ptp(y[sel])))

@@ -210,7 +210,7 @@ def uncertainty_markdown(studies: dict[str, dict]) -> str:
         name, f = unit[q]
         c = x.components
 
-        def g(v):
+        def g(v, f=f):
             return "–" if v is None else f"{f * v:.3g}"
         lines.append(f"| {q} [{name}] | {f * x.value:.4g} | {g(c.get('time'))} | {g(c.get('mesh'))} | "
                      f"{f * x.combined:.3g} ({100 * x.relative:.2g} %) | {x.status} |")
