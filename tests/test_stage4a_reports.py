@@ -54,15 +54,15 @@ def test_quick_uncertainty_bounds_the_quick_level_error():
         for v in levels:
             dt, h = (v, ref.QUICK_H) if kind == "dt" else (ref.QUICK_DT, v)
             rows.append({"level": v, "frequency": phi(dt, h, 200.0, -1e8, 3e9),
-                         "amplitude": phi(dt, h, 1e-5, -20.0, 5e2)})
+                         "amplitude": phi(dt, h, 1e-5, -20.0, 5e2), "growth": phi(dt, h, 10.0, -1e7, 2e8)})
         return {"kind": kind, "levels": rows, "bands": {q: b.as_dict() for q, b in ref.assess(kind, rows).items()}}
 
     studies = {"dt": study("dt", [4e-4, 2e-4, 1e-4]), "mesh": study("mesh", [6e-5, 4e-5, 2.7e-5])}
     for kind, st in studies.items():
         assert all(b["status"] == "asymptotic" for b in st["bands"].values()), kind
     u = ref.quick_uncertainty(studies)
-    assert set(u) == {"frequency", "amplitude"}
-    for q, star in (("frequency", 200.0), ("amplitude", 1e-5)):
+    assert set(u) == {"frequency", "amplitude", "growth"}
+    for q, star in (("frequency", 200.0), ("amplitude", 1e-5), ("growth", 10.0)):
         x = u[q]
         assert x.components["time"] > 0 and x.components["mesh"] > 0
         assert x.combined >= abs(x.value - star), q

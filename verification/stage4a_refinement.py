@@ -12,14 +12,16 @@ at the given surface sizes h (every mesh size scaled with h) with one Δt. Each 
 ``RUNS/PREFIX-<kind><level>`` — or a folder given with ``--reuse`` that holds the same scene
 (its checkpoint's fingerprint), the same Δt and a series reaching ``--end`` (a longer run is cut
 at ``--end``). The tip's transverse displacement over the window [0, ``--end``] gives the
-frequency and the amplitude over the last period before ``--end`` and the growth rate of the
-amplitude over the last five periods (:mod:`streamer.signals`). The levels' values go to
+frequency and the amplitude over the last period before ``--end`` and the growth rate σ of the
+amplitude over the last five periods (:mod:`streamer.signals`) — while the oscillation still
+grows, the amplitude at ``--end`` follows σ and the kick, σ is the intrinsic one. The levels'
+values of all three go to
 :func:`verification.convergence.mesh_band` with the formal order 2 in Δt (BDF2) and in h
 (P2 on affine triangles: the polygonal boundary limits it to 2) — Celik's GCI where the levels are
 in the asymptotic range, Roache's conservative band where they are not, "not converged" above
 10 % (Δt plays the role of h for ``dt``). Writes ``refinement_<kind>.json`` and
 ``refinement_<kind>.md``; with both studies there, also ``refinement_uncertainty.md``: the tip's
-frequency and amplitude at the quick settings (h = 4e-5 m, Δt = 2e-4 s) with their
+frequency, amplitude and σ at the quick settings (h = 4e-5 m, Δt = 2e-4 s) with their
 :class:`~verification.uncertainty.Uncertainty` (time and mesh components).
 
 The uncertainty at the quick settings is a bound through the finest level: for each study,
@@ -51,7 +53,7 @@ FORMAL_ORDER = {"dt": 2.0, "mesh": 2.0}
 #: the quick mesh: wake and far sizes per surface size h (4e-5 / 8e-5 / 2.5e-4 m)
 WAKE_PER_H, FAR_PER_H = 2.0, 6.25
 QUICK_H, QUICK_DT = 4e-5, 2e-4
-QUANTITIES = ("frequency", "amplitude")
+QUANTITIES = ("frequency", "amplitude", "growth")
 
 
 def level_sets(kind: str, value: float, h: float, dt: float, end: float) -> list[str]:
@@ -122,7 +124,7 @@ def analyse_level(folder: Path, end: float) -> dict:
 
 def assess(kind: str, rows: list[dict]) -> dict:
     """mesh_band of each quantity over the levels (fine → coarse), as dicts."""
-    ok = sorted([r for r in rows if np.isfinite(r["frequency"])], key=lambda r: r["level"])
+    ok = sorted([r for r in rows if all(np.isfinite(r[q]) for q in QUANTITIES)], key=lambda r: r["level"])
     if len(ok) < 3:
         return {}
     h = [r["level"] for r in ok]
@@ -201,7 +203,7 @@ def uncertainty_markdown(studies: dict[str, dict]) -> str:
     u = quick_uncertainty(studies)
     if not u:
         return ""
-    unit = {"frequency": ("Hz", 1.0), "amplitude": ("µm", 1e6)}
+    unit = {"frequency": ("Hz", 1.0), "amplitude": ("µm", 1e6), "growth": ("1/s", 1.0)}
     lines = [f"**The tip motion at the quick settings** (h = {QUICK_H:g} m, Δt = {QUICK_DT:g} s, the "
              "window above), with the uncertainty of `verification.uncertainty.Uncertainty`: each "
              "component is the distance to the finest level of its study plus that level's band", "",
