@@ -87,3 +87,10 @@ def test_streamer_table_drag_against_the_rigid_run_and_the_shedding_verdict(tmp_
     old = next(line for line in text.splitlines() if line.startswith("| `old` | 0.031"))
     assert "| – |" in old  # no rigid run with the teardrop: no ratio
     assert "does not shed" in text and "decays at σ = -50" in text
+
+
+def test_wall_clock_counts_a_resumed_run_whole():
+    # 10 s build, 4 steps of 2 s; resumed: 7 s build + first step, then 2 steps of 3 s
+    w = np.array([10, 12, 14, 16, 18, 7, 10, 13], dtype=float)
+    total, per_step = runs.wall_clock(w)
+    assert total == 18 + 13 and per_step == (4 * 2 + 2 * 3) / 6

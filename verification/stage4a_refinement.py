@@ -46,6 +46,7 @@ from streamer.scene import load_scene
 from streamer.signals import growth_rate, periodic_stats
 
 from .convergence import gci_table, mesh_band
+from .stage4a_runs import wall_clock
 from .uncertainty import Uncertainty
 
 #: formal orders of the refinement parameters (module docstring)
@@ -118,7 +119,7 @@ def analyse_level(folder: Path, end: float) -> dict:
             "unknowns": int(sum(summary["unknowns"].values())), "steps": steps, "t_end": float(t[-1]),
             "frequency": st["frequency"], "amplitude": st["amplitude"], "mean": st["mean"],
             "periodic": st["periodic"], "growth": growth_rate(t, uy),
-            "s_per_step": float((wall[-1] - wall[0]) / steps) if steps else float("nan"),
+            "s_per_step": wall_clock(wall)[1],
             "min_det_fluid": float(np.min(s["min_det_fluid"][keep]))}
 
 

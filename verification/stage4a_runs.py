@@ -41,6 +41,19 @@ def _series(folder: Path) -> dict[str, np.ndarray]:
     return {k: np.array([float(r[k]) for r in rows]) for k in rows[0]}
 
 
+def wall_clock(wall_s: np.ndarray) -> tuple[float, float]:
+    """(total wall time [s], mean wall time per step [s]) from a series' ``wall_s`` column.
+
+    ``wall_s`` counts from the model's build in each process, so a resumed run restarts it: a
+    drop marks a resume, whose row's value (the new process's build and first step) is added
+    whole and left out of the mean per step."""
+    w = np.asarray(wall_s, dtype=float)
+    d = np.diff(w)
+    step = d > 0
+    total = float(w[0] + d[step].sum() + w[1:][~step].sum())
+    return total, float(d[step].mean()) if step.any() else float("nan")
+
+
 def tail_label(geometry: dict) -> str:
     """The tail construction of a run, in words: "teardrop" (tangent, straight, ``root_width = 0``;
     runs made before the construction keys existed had it too) or its attachment, taper, root
@@ -78,7 +91,8 @@ def analyse(folder: Path) -> dict:
     t = s["t"]
     out = {"folder": folder.name, "scene": scene["name"], "t_end": float(t[-1]), "steps": int(t.size - 1),
            "dt": scene["numerics"]["time"]["dt"], "mesh": scene["numerics"]["mesh"],
-           "unknowns": summary.get("unknowns"), "wall_s": float(s["wall_s"][-1]),
+           "unknowns": summary.get("unknowns"), "wall_s": wall_clock(s["wall_s"])[0],
+           "s_per_step": wall_clock(s["wall_s"])[1],
            "failures": summary.get("failures", {}), "stats": {},
            "command": summary.get("results", {}).get("command")}
     for key in ("tip_ux", "tip_uy", "drag", "lift"):
@@ -189,7 +203,8 @@ def report(results: list[dict]) -> str:
         lines += [f"## {r['scene']} — `{r['folder']}`", ""] + ([f"`{cmd}`", ""] if cmd else []) + [
                   f"Run folder `{r['folder']}`{tail}: Δt = {r['dt']:g} s, {r['steps']} steps to t = {r['t_end']:.4g} s, "
                   f"mesh sizes interface {m['interface_size']:g} m / wake {m['wake_size']:g} m / far "
-                  f"{m['far_size']:g} m, unknowns {json.dumps(r['unknowns'])}, wall time {r['wall_s'] / 60:.1f} min"
+                  f"{m['far_size']:g} m, unknowns {json.dumps(r['unknowns'])}, wall time {r['wall_s'] / 60:.1f} min, "
+                  f"{r['s_per_step']:.3g} s per step"
                   + (f" ({r['wall_s'] / r['t_end'] / 60:.1f} min per simulated second)." if r["t_end"] > 0
                      else "."), ""]
         if r["failures"]:
