@@ -78,7 +78,7 @@ def test_streamer_table_drag_against_the_rigid_run_and_the_shedding_verdict(tmp_
     c = _folder(tmp_path / "old", t, uy, 0.031 + 0 * t, 0 * t,
                 tail={"shape": "tapered", "length": 1.4985e-3, "tip_radius": 2e-5})
     res = [runs.analyse(p) for p in (a, b, c)]
-    assert [r["streamer"]["tail"] for r in res] == ["rear, straight, w = 0.75 d, r = 20 µm"] * 2 + ["teardrop"]
+    assert [r["streamer"]["tail"] for r in res] == ["rear, straight, 0.75 d, 20 µm"] * 2 + ["teardrop"]
     text = "\n".join(runs.streamer_table(res))
     row = next(line for line in text.splitlines() if line.startswith("| `el` | 0.031"))
     # mean drag 0.031 against the rigid 0.030; the sampled extremes of the drag's oscillation

@@ -57,15 +57,15 @@ def wall_clock(wall_s: np.ndarray) -> tuple[float, float]:
 def tail_label(geometry: dict) -> str:
     """The tail construction of a run, in words: "teardrop" (tangent, straight, ``root_width = 0``;
     runs made before the construction keys existed had it too) or its attachment, taper, root
-    width and tip radius."""
+    width (in head diameters d) and tip radius."""
     tail = geometry.get("tail", {})
     if tail.get("shape") != "tapered":
         return str(tail.get("shape", "–"))
     if "attachment" not in tail or tail["root_width"] == 0:
         return "teardrop"
     d = geometry["head"]["diameter"]
-    return (f"{tail['attachment']}, {tail['taper']}, w = {tail['root_width'] / d:.3g} d, "
-            f"r = {tail['tip_radius'] * 1e6:.3g} µm")
+    return (f"{tail['attachment']}, {tail['taper']}, {tail['root_width'] / d:.3g} d, "
+            f"{tail['tip_radius'] * 1e6:.3g} µm")
 
 
 def _streamer(scene: dict, s: dict[str, np.ndarray], stats: dict) -> dict:
