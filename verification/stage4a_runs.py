@@ -145,6 +145,7 @@ def streamer_table(results: list[dict]) -> list[str]:
         return []
     rigid = [r for r in runs if r["streamer"]["structure"] == "rigid"]
     lines = ["## The streamer", "",
+             "Tail: attachment, taper, root width, tip radius (the geometry page). "
              "Tip motion over the last period (transverse displacement `tip_uy`); growth rate σ of the "
              "amplitude over the last five periods (σ ≈ 0: a limit cycle; ln 2 / σ is the doubling "
              "time); t₉₀: the tip first swings out to 90 % of its last-period amplitude.", "",
