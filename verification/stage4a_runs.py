@@ -93,6 +93,8 @@ def analyse(folder: Path) -> dict:
            "dt": scene["numerics"]["time"]["dt"], "mesh": scene["numerics"]["mesh"],
            "unknowns": summary.get("unknowns"), "wall_s": wall_clock(s["wall_s"])[0],
            "s_per_step": wall_clock(s["wall_s"])[1],
+           "retried_steps": int(np.count_nonzero(s["retries"])) if "retries" in s else None,
+           "newton_per_step": float(np.mean(s["newton_iterations"][1:])) if "newton_iterations" in s else None,
            "failures": summary.get("failures", {}), "stats": {},
            "command": summary.get("results", {}).get("command")}
     for key in ("tip_ux", "tip_uy", "drag", "lift"):
@@ -206,6 +208,8 @@ def report(results: list[dict]) -> str:
                   f"mesh sizes interface {m['interface_size']:g} m / wake {m['wake_size']:g} m / far "
                   f"{m['far_size']:g} m, unknowns {json.dumps(r['unknowns'])}, wall time {r['wall_s'] / 60:.1f} min, "
                   f"{r['s_per_step']:.3g} s per step"
+                  + (f", {r['newton_per_step']:.2g} Newton iterations per step, {r['retried_steps']} steps retried"
+                     if r.get("retried_steps") is not None else "")
                   + (f" ({r['wall_s'] / r['t_end'] / 60:.1f} min per simulated second)." if r["t_end"] > 0
                      else "."), ""]
         if r["failures"]:
