@@ -41,6 +41,10 @@ PAPER = {"Sh_mean_0": 25.7, "Sh_mean_max": 28.5, "Sh_enhancement_max": 0.11, "ta
          "local_increase_near_tip": "0.50-1.35"}
 
 
+def _harm(nb: dict, key: str):
+    return (nb.get("Sh_harmonics") or {}).get(key, {}).get("dominant_harmonic")
+
+
 def _sets(d: dict) -> list[str]:
     return [f"{k}={v!r}" for k, v in d.items()]
 
@@ -111,11 +115,13 @@ def run(out: Path, quick: bool = True, quiet: bool = False, work_precision: bool
               "## The streamer (FSI recorded, transport replayed)", ""]
     tip = nb["tip"]
     rp = runs["replay"] or {}
-    lines += [f"FSI: `standard` to t = {PRESETS[preset]['fsi_end']} s ({runs['fsi_unknowns']} unknowns, "
+    fu = (runs["fsi_unknowns"] or {}).get("fsi")
+    cu = (runs["transport_unknowns"] or {}).get("concentration")
+    lines += [f"FSI: `standard` to t = {PRESETS[preset]['fsi_end']} s ({fu} unknowns, "
               f"{runs['fsi_wall_s']:.0f} s); recorded period {1e3 * rp.get('period_s', float('nan')):.3f} ms "
               f"({rp.get('phases')} phases), periodicity defect {100 * rp.get('periodicity_defect', {}).get('u', float('nan')):.1f} % "
               f"(displacement), {100 * rp.get('periodicity_defect', {}).get('v', float('nan')):.1f} % (velocity). "
-              f"Transport replayed for {PRESETS[preset]['replay_end']} s ({runs['transport_unknowns']} unknowns, "
+              f"Transport replayed for {PRESETS[preset]['replay_end']} s ({cu} unknowns, "
               f"{runs['replay_wall_s']:.0f} s). Tip: amplitude {1e6 * (tip['amplitude'] or float('nan')):.1f} µm at "
               f"{tip['frequency'] or float('nan'):.1f} Hz ({'periodic' if tip['periodic'] else 'not periodic yet'}).", "",
               "| quantity | this run | paper |", "|---|---|---|",
@@ -128,8 +134,9 @@ def run(out: Path, quick: bool = True, quiet: bool = False, work_precision: bool
               f"({100 * nb['Sh_tail']['enhancement_of_mean']:+.1f} %) | +27 % |",
               f"| tail Sh plateau, static / moving | {nb.get('tail_plateau', {}).get('static', float('nan')):.1f} / "
               f"{nb.get('tail_plateau', {}).get('moving_last_period', float('nan')):.1f} | 13–14 / 17–18 |",
-              f"| Sh̄ frequency / tip frequency | {nb.get('Sh_frequency_over_tip_frequency') or float('nan'):.2f} | 2 |",
-              f"| largest local Sh increase near the tip | {100 * nb.get('local_increase_near_tip', float('nan')):.0f} % | 50–135 % |",
+              f"| Sh̄ oscillates at … × the tip frequency (dominant harmonic; Sh̄_tail, Sh̄_head) | "
+              f"{nb.get('Sh_frequency_over_tip_frequency')} ({_harm(nb, 'Sh_tail')}, {_harm(nb, 'Sh_head')}) | 2 |",
+              f"| largest local Sh increase near the tip (period mean) | {100 * (nb.get('local_increase_near_tip') or float('nan')):.0f} % | 50–135 % |",
               "", f"Window of the last-period values: {nb['window_s'][0]:.4f}–{nb['window_s'][1]:.4f} s of the replay.", ""]
     lines += [f"![{p.stem}]({p.name})" for p in figs]
     return "\n".join(lines) + "\n"

@@ -33,19 +33,30 @@ import numpy as np
 from streamer.signals import periodic_stats
 
 
+#: static Sh below which a local relative increase is not computed (ratios of near-zero values)
+SH_FLOOR = 1.0
+
+
+def d_head(a) -> float:
+    return float(a["head_diameter"])
+
+
 def _series(run: Path) -> dict[str, np.ndarray]:
     with open(run / "series.csv") as fh:
         rows = list(csv.DictReader(fh))
     return {k: np.array([float(r[k]) for r in rows]) for k in rows[0]}
 
 
-def _dominant_frequency(t: np.ndarray, y: np.ndarray) -> float:
-    """The strongest frequency of y(t) (uniform resampling + FFT, mean removed) [Hz]."""
+def _dominant_frequency(t: np.ndarray, y: np.ndarray, band: tuple[float, float] | None = None) -> float:
+    """The strongest frequency of y(t) in ``band`` [Hz] (uniform resampling + FFT, linear trend
+    removed; the band keeps a slow relaxation from the static start from counting) [Hz]."""
     tt = np.linspace(t[0], t[-1], len(t))
-    yy = np.interp(tt, t, y) - np.mean(y)
+    yy = np.interp(tt, t, y)
+    yy = yy - np.polyval(np.polyfit(tt, yy, 1), tt)
     spec = np.abs(np.fft.rfft(yy * np.hanning(len(yy))))
     f = np.fft.rfftfreq(len(yy), tt[1] - tt[0])
-    return float(f[1:][np.argmax(spec[1:])])
+    keep = (f > 0) if band is None else (f >= band[0]) & (f <= band[1])
+    return float(f[keep][np.argmax(spec[keep])]) if keep.any() else float("nan")
 
 
 def _period(freq, t: np.ndarray) -> float:
@@ -54,6 +65,19 @@ def _period(freq, t: np.ndarray) -> float:
     if freq and np.isfinite(freq) and freq > 0:
         return min(1.0 / freq, span)
     return span / 4
+
+
+def harmonics(t: np.ndarray, y: np.ndarray, f: float) -> dict:
+    """Least-squares fit y ≈ a + b t + Σ_{k=1,2} A_k cos(2πk f t − φ_k): the amplitudes of the
+    tip frequency f and of twice it in y (a linear drift, the slow relaxation from the static
+    start, is part of the fit)."""
+    w = 2 * np.pi * f
+    cols = [np.ones_like(t), t - t.mean()]
+    for k in (1, 2):
+        cols += [np.cos(k * w * t), np.sin(k * w * t)]
+    coef = np.linalg.lstsq(np.array(cols).T, y, rcond=None)[0]
+    a1, a2 = np.hypot(coef[2], coef[3]), np.hypot(coef[4], coef[5])
+    return {"A1": float(a1), "A2": float(a2), "dominant_harmonic": 2 if a2 > a1 else 1}
 
 
 def numbers(run: Path) -> dict:
@@ -73,10 +97,17 @@ def numbers(run: Path) -> dict:
         out[k] = {"max": float(np.max(y[1:])), "last_period_mean": m,
                   "last_period_amplitude": float(0.5 * np.ptp(y[last])),
                   "enhancement_of_mean": m / y[0] - 1.0, "enhancement_of_max": float(np.max(y[1:])) / y[0] - 1.0}
-    two = t >= t[-1] - 2 * T - 1e-12
+    periods = max(2, min(6, int((t[-1] - t[0]) / T)))  # up to six periods for the spectrum
+    two = t >= t[-1] - periods * T - 1e-12
+    out["spectrum_periods"] = periods
     if two.sum() > 8:
-        f_sh = _dominant_frequency(t[two], s["Sh_mean"][two])
-        out["Sh_frequency_over_tip_frequency"] = f_sh / f_tip if np.isfinite(f_tip) else None
+        # which harmonic of the tip frequency Sh̄ oscillates at (the paper: exactly 2)
+        if np.isfinite(f_tip):
+            h = {k: harmonics(t[two], s[k][two], f_tip) for k in ("Sh_mean", "Sh_tail", "Sh_head")}
+            out["Sh_harmonics"] = h
+            out["Sh_frequency_over_tip_frequency"] = h["Sh_mean"]["dominant_harmonic"]
+        else:
+            out["Sh_frequency_over_tip_frequency"] = None
         # tip phase at the Sh̄ maxima: |v_tip| / max |v_tip| there (1 = mid-stroke, 0 = extreme)
         y = s["Sh_mean"][two]
         v = np.abs(s["tip_vy"][two])
@@ -92,9 +123,15 @@ def numbers(run: Path) -> dict:
             out["tail_plateau"] = {"static": float(np.median(Sh[0, tail_far])),
                                    "moving_last_period": float(np.median(Sh[lastS][:, tail_far].mean(axis=0))),
                                    "what": "median of Sh over the middle half of the tail (by arc length)"}
-            inc = Sh[lastS].mean(axis=0) / Sh[0] - 1.0
-            out["local_increase_max"] = float(np.max(inc))
-            out["local_increase_near_tip"] = float(np.max(inc[on_tail & (s_ > np.quantile(s_[on_tail], 0.8))]))
+            # relative increase only where the static Sh is not near zero (the root corners and
+            # the tip's wake side have Sh → 0, where a ratio says nothing)
+            ok = Sh[0] > SH_FLOOR
+            inc = np.where(ok, Sh[lastS].mean(axis=0) / np.where(ok, Sh[0], 1.0) - 1.0, np.nan)
+            out["local_increase_max"] = float(np.nanmax(inc))
+            near_tip = on_tail & ok & (np.abs(s_ - s_[on_tail][np.argmax(a["x"][on_tail])]) < 0.5 * d_head(a))
+            out["local_increase_near_tip"] = float(np.nanmax(inc[near_tip])) if near_tip.any() else None
+            out["local_increase_what"] = (f"period mean / static − 1 where static Sh > {SH_FLOOR}; near the tip: "
+                                          "within d/2 of arc length from the tail's farthest point")
     return out
 
 
@@ -156,8 +193,10 @@ def figures(run: Path, out: Path) -> list[Path]:
         ax[0].set_ylabel("Sh")
         ax[0].set_yscale("log")
         ax[0].legend()
-        ax[1].plot(x, 100 * (Sh[last][:, o].mean(axis=0) / Sh[0, o] - 1), lw=0.9)
-        ax[1].set_ylabel("Sh increase [%]")
+        ok = Sh[0, o] > SH_FLOOR
+        inc = np.where(ok, 100 * (Sh[last][:, o].mean(axis=0) / np.where(ok, Sh[0, o], 1.0) - 1), np.nan)
+        ax[1].plot(x, inc, lw=0.9)
+        ax[1].set_ylabel(f"Sh increase [%]\n(static Sh > {SH_FLOOR:g})")
         ax[2].plot(x, c[0, o] / c0, "k--", lw=0.8)
         ax[2].plot(x, c[last][:, o].mean(axis=0) / c0, lw=0.9)
         ax[2].set_ylabel("$c_s/c_0$")

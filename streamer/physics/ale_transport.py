@@ -86,27 +86,16 @@ def probe_matrix(basis: Basis, points: np.ndarray) -> sp.csr_matrix:
     """Sparse P (n_points × basis.N) with (P @ u)_k = u_h(points[:, k]) [interpolation].
 
     Works on straight and curved (isoparametric P2) triangle meshes: the element of each point
-    is found on the straight-sided mesh of the same vertices, refined by the inverse of the
-    element map; a point in the sliver between a curved edge and its chord (or just outside the
-    mesh, within round-off) takes the nearest element's extension.
+    is found on the straight-sided mesh of the same vertices (:func:`find_cells`), refined by
+    the inverse of the element map; a point in the sliver between a curved edge and its chord
+    (or just outside the mesh, within round-off) takes the nearest element's extension.
+    Memory and time grow linearly with the number of points.
     """
     mesh = basis.mesh
     pts = np.asarray(points, dtype=float)
     if pts.ndim != 2 or pts.shape[0] != 2:
         raise ValueError(f"points must have shape (2, n), got {pts.shape}")
-    nv = int(mesh.t.max()) + 1
-    linear = MeshTri(np.ascontiguousarray(mesh.doflocs[:, :nv]), mesh.t)
-    try:
-        cells = np.asarray(linear.element_finder()(*pts))
-    except ValueError:  # some point outside every straight element
-        cells = np.full(pts.shape[1], -1)
-    cells = np.where((cells < 0) | (cells >= mesh.t.shape[1]), -1, cells)
-    lost = np.flatnonzero(cells < 0)
-    if lost.size:
-        from scipy.spatial import cKDTree
-
-        centroids = linear.p[:, linear.t].mean(axis=1)
-        cells[lost] = cKDTree(centroids.T).query(pts[:, lost].T)[1]
+    cells = find_cells(mesh, pts)
     X = _inverse_map(basis.mapping, pts, cells)  # reference coordinates
     elem = basis.elem
     nloc = len(basis.basis)
@@ -117,6 +106,42 @@ def probe_matrix(basis: Basis, points: np.ndarray) -> sp.csr_matrix:
     dofs = basis.element_dofs[:, cells]  # (nloc, n_points)
     rows = np.broadcast_to(np.arange(pts.shape[1]), dofs.shape)
     return sp.csr_matrix((vals.ravel(), (rows.ravel(), dofs.ravel())), shape=(pts.shape[1], basis.N))
+
+
+def find_cells(mesh, pts: np.ndarray, k: int = 12) -> np.ndarray:
+    """The straight-sided triangle of ``mesh`` that holds each point (2, n), or, for a point in
+    none of them (a curved edge's sliver, round-off outside the boundary), the candidate it is
+    least outside of. Candidates: the k elements with the nearest centroids (then 8k for the
+    points none of those hold); barycentric coordinates decide. O(n k) memory."""
+    from scipy.spatial import cKDTree
+
+    nv = int(mesh.t.max()) + 1
+    P = np.asarray(mesh.doflocs[:, :nv] if hasattr(mesh, "doflocs") else mesh.p)
+    t = mesh.t
+    A = P[:, t[0]]
+    E = np.stack([P[:, t[1]] - A, P[:, t[2]] - A], axis=-1)  # (2, nel, 2): columns B−A, C−A
+    det = E[0, :, 0] * E[1, :, 1] - E[0, :, 1] * E[1, :, 0]
+    inv = np.stack([np.stack([E[1, :, 1], -E[0, :, 1]]), np.stack([-E[1, :, 0], E[0, :, 0]])]) / det
+    tree = cKDTree(P[:, t].mean(axis=1).T)
+
+    def best(idx, cand):
+        d = pts[:, idx, None] - A[:, cand]  # (2, m, k)
+        l1 = inv[0, 0, cand] * d[0] + inv[0, 1, cand] * d[1]
+        l2 = inv[1, 0, cand] * d[0] + inv[1, 1, cand] * d[1]
+        worst = np.minimum(np.minimum(l1, l2), 1.0 - l1 - l2)  # ≥ 0 inside
+        j = np.argmax(worst, axis=1)
+        return cand[np.arange(len(idx)), j], worst[np.arange(len(idx)), j]
+
+    n = pts.shape[1]
+    kk = min(k, t.shape[1])
+    cand = np.atleast_2d(tree.query(pts.T, k=kk)[1]).reshape(n, kk)
+    cells, worst = best(np.arange(n), cand)
+    out = np.flatnonzero(worst < -1e-10)
+    if out.size and t.shape[1] > kk:
+        k2 = min(8 * k, t.shape[1])
+        c2 = np.atleast_2d(tree.query(pts[:, out].T, k=k2)[1]).reshape(out.size, k2)
+        cells[out], _ = best(out, c2)
+    return cells
 
 
 def _inverse_map(mapping, pts: np.ndarray, cells: np.ndarray, maxit: int = 30) -> np.ndarray:
