@@ -94,3 +94,16 @@ def test_wall_clock_counts_a_resumed_run_whole():
     w = np.array([10, 12, 14, 16, 18, 7, 10, 13], dtype=float)
     total, per_step = runs.wall_clock(w)
     assert total == 18 + 13 and per_step == (4 * 2 + 2 * 3) / 6
+
+
+def test_same_run_ignores_the_transport_numerics_of_a_transport_off_run():
+    from streamer.scene import load_scene
+
+    sets = ref.level_sets("dt", 2e-4, 4e-5, 2e-4, 0.05)
+    a = load_scene("standard", sets).to_dict()
+    b = load_scene("standard", sets + ["numerics.element_order=1", "numerics.time.end=0.3"]).to_dict()
+    assert ref.same_run(a, b)  # the transport is off: its element order and the end time do not count
+    c = load_scene("standard", ref.level_sets("dt", 1e-4, 4e-5, 2e-4, 0.05)).to_dict()
+    d = load_scene("standard", ref.level_sets("mesh", 6e-5, 4e-5, 2e-4, 0.05)).to_dict()
+    e = load_scene("standard", sets + ["materials.biofilm.youngs_modulus=1000"]).to_dict()
+    assert not ref.same_run(a, c) and not ref.same_run(a, d) and not ref.same_run(a, e)

@@ -9,8 +9,8 @@
 twice that in the wake, 6.25 times that far away: the quick mesh at h = 4e-5 m); ``--kind mesh``
 at the given surface sizes h (every mesh size scaled with h) with one Δt. Each level is a
 ``streamer run`` of the scene (kicked steady start, ``numerics.fsi.kick``) into
-``RUNS/PREFIX-<kind><level>`` — or a folder given with ``--reuse`` that holds the same scene
-(its checkpoint's fingerprint), the same Δt and a series reaching ``--end`` (a longer run is cut
+``RUNS/PREFIX-<kind><level>`` — or a folder given with ``--reuse`` that holds the same run
+(:func:`same_run` on its ``summary.json``) and a series reaching ``--end`` (a longer run is cut
 at ``--end``). The tip's transverse displacement over the window [0, ``--end``] gives the
 frequency and the amplitude over the last period before ``--end`` and the growth rate σ of the
 amplitude over the last five periods (:mod:`streamer.signals`) — while the oscillation still
@@ -73,21 +73,30 @@ def _series(folder: Path) -> dict[str, np.ndarray]:
     return {k: np.array([float(r[k]) for r in rows]) for k in rows[0]}
 
 
-def matches(folder: Path, scene: str, sets: list[str], end: float) -> bool:
-    """``folder`` holds a run of this level: same fingerprint, same Δt, series up to ``end``."""
-    from streamer.fsi_model import scene_fingerprint
-    from streamer.observers import load_checkpoint
+def same_run(recorded: dict, scene: dict) -> bool:
+    """Two scene records (``Scene.to_dict()``) describe the same FSI run: the same geometry,
+    physics, boundaries, materials, mesh, FSI numerics, linear solver, Δt and scheme. Keys a run
+    with the transport off does not read (the transport's numerics, added or re-defaulted since
+    the run was made) do not count — unlike the checkpoint's fingerprint, which a resume needs."""
+    if recorded["physics"].get("transport", "off") != "off" or scene["physics"].get("transport", "off") != "off":
+        return recorded == scene
+    for k in ("geometry", "physics", "boundaries", "materials"):
+        if recorded.get(k) != scene.get(k):
+            return False
+    a, b = recorded["numerics"], scene["numerics"]
+    return all(a.get(k) == b.get(k) for k in ("mesh", "fsi", "linear_solver")) and all(
+        a["time"].get(k) == b["time"].get(k) for k in ("dt", "scheme"))
 
+
+def matches(folder: Path, scene: str, sets: list[str], end: float) -> bool:
+    """``folder`` holds a run of this level (:func:`same_run`) with a series up to ``end``."""
     folder = Path(folder)
-    if not (folder / "checkpoint.npz").exists() or not (folder / "series.csv").exists():
+    if not (folder / "summary.json").exists() or not (folder / "series.csv").exists():
         return False
     sc = load_scene(scene, sets)
-    _, fp, _ = load_checkpoint(folder)
-    summary = json.loads((folder / "summary.json").read_text()) if (folder / "summary.json").exists() else {}
-    dt = summary.get("scene", {}).get("numerics", {}).get("time", {}).get("dt")
+    recorded = json.loads((folder / "summary.json").read_text())["scene"]
     t = _series(folder)["t"]
-    return fp == scene_fingerprint(sc) and dt is not None and math.isclose(dt, sc.numerics.dt) \
-        and t[-1] >= end - 0.5 * sc.numerics.dt
+    return same_run(recorded, sc.to_dict()) and t[-1] >= end - 0.5 * sc.numerics.dt
 
 
 def ensure_level(folder: Path, scene: str, sets: list[str], end: float, reuse: list[Path]) -> tuple[Path, str]:
@@ -97,9 +106,13 @@ def ensure_level(folder: Path, scene: str, sets: list[str], end: float, reuse: l
             return Path(f), "reused"
     if matches(folder, scene, sets, end):
         return folder, "reused"
+    from streamer.fsi_model import scene_fingerprint
+    from streamer.observers import load_checkpoint
+
     cmd = [sys.executable, "-m", "streamer.cli", "run", scene, "--quiet", "--out", str(folder)]
-    if (folder / "checkpoint.npz").exists():
-        cmd += ["--resume", str(folder)]
+    if (folder / "checkpoint.npz").exists() and \
+            load_checkpoint(folder)[1] == scene_fingerprint(load_scene(scene, sets)):
+        cmd += ["--resume", str(folder)]  # otherwise (another scene, older code) run it afresh
     for s in sets:
         cmd += ["--set", s]
     env = dict(os.environ, OMP_NUM_THREADS="1", MKL_NUM_THREADS="1", OPENBLAS_NUM_THREADS="1")
@@ -156,7 +169,8 @@ def markdown(res: dict) -> str:
     fixed = (f"on the mesh h = {res['h']:g} m" if kind == "dt" else f"at Δt = {res['dt']:g} s")
     lines = [f"**{res['scene']}: tip motion under {'time-step' if kind == 'dt' else 'mesh'} refinement** "
              f"({fixed}; window t = 0 – {res['end']:g} s after the kick, last period before its end; "
-             f"σ: growth rate of the amplitude over the last five periods)", "",
+             f"σ: growth rate of the amplitude over the last five periods; s/step on a shared machine "
+             f"whose load varied)", "",
              f"| {what} | unknowns | s/step | frequency [Hz] | amplitude [µm] | σ [1/s] | limit cycle | min det F |",
              "|---|---|---|---|---|---|---|---|"]
     for r in sorted(res["levels"], key=lambda r: -r["level"]):
@@ -170,8 +184,9 @@ def markdown(res: dict) -> str:
                   "`verification.convergence.gci_table`):", "", res["gci_table"], ""]
         for q, b in res["bands"].items():
             why = f" ({'; '.join(b['reasons'])})" if b["reasons"] else ""
-            lines.append(f"- {q}: **{b['status']}**{why}; band ± {100 * b['band']:.3g} % of the finest level's "
-                         f"{b['value']:.5g}")
+            band = (f"band ± {100 * b['band']:.3g} % of the finest level's {b['value']:.5g}"
+                    if math.isfinite(b["band"]) else f"no band (the finest level's value {b['value']:.5g})")
+            lines.append(f"- {q}: **{b['status']}**{why}; {band}")
     else:
         lines += ["", "No GCI: fewer than three levels oscillate in the window."]
     return "\n".join(lines)
@@ -214,9 +229,10 @@ def uncertainty_markdown(studies: dict[str, dict]) -> str:
         c = x.components
 
         def g(v, f=f):
-            return "–" if v is None else f"{f * v:.3g}"
+            return "–" if v is None else "unknown" if math.isnan(v) else f"{f * v:.3g}"
+        comb = (f"{f * x.combined:.3g} ({100 * x.relative:.2g} %)" if math.isfinite(x.combined) else "unknown")
         lines.append(f"| {q} [{name}] | {f * x.value:.4g} | {g(c.get('time'))} | {g(c.get('mesh'))} | "
-                     f"{f * x.combined:.3g} ({100 * x.relative:.2g} %) | {x.status} |")
+                     f"{comb} | {x.status} |")
     return "\n".join(lines)
 
 
