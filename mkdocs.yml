@@ -67,6 +67,7 @@ nav:
       - "Stage 4a: long runs": verification/generated/stage4a/report.md
       - "Stage 4b: transport on the moving mesh": verification/stage4b.md
       - "Stage 4b: transport mesh": verification/stage4b_mesh.md
+      - "Stage 4b: the streamer (quick)": verification/generated/stage4b/report.md
   - Reference:
       - Scene keys: reference/scenes.md
       - Command line: reference/cli.md
