@@ -53,6 +53,11 @@ def scene_fingerprint(scene: Scene) -> str:
     if d["physics"]["transport"] == "off":  # keys that only the transport reads
         for k in ("element_order", "supg", "shock_capturing", "transport_mesh"):
             n.pop(k, None)
+    # the recording window is an output, the cache a speed choice; only a replay's source
+    # defines its state
+    rp = n.pop("replay", None) or {}
+    if d["physics"]["transport"] == "replay":
+        n["replay_source"] = rp.get("source")
     keep["numerics"] = n
     keep["scheme"] = d["numerics"]["time"]["scheme"]
     return hashlib.sha256(json.dumps(keep, sort_keys=True).encode()).hexdigest()[:16]

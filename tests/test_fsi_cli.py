@@ -121,3 +121,18 @@ def test_kick_seeds_only_the_tail_velocity():
     on_body = skfem.Basis(rp.mesh, skfem.ElementTriP2()).get_dofs(rp.mesh.boundaries["head_surface"]).all()
     assert np.all(vy_all[on_body] == 0.0)  # no-slip kept
     assert load_scene("standard").numerics.kick == 0.02
+
+
+def test_fingerprint_ignores_keys_that_do_not_define_the_state():
+    """A resume may change the recording window, or (transport off) the transport's keys; it may
+    not change what the state is made of."""
+    from streamer.fsi_model import scene_fingerprint
+    from streamer.scene import load_scene
+
+    base = scene_fingerprint(load_scene("standard"))
+    for same in (["numerics.replay.record_window=0.02"], ["numerics.transport_mesh.interface_size=1e-5"],
+                 ["numerics.replay.cache=false"], ["numerics.time.end=2.0"]):
+        assert scene_fingerprint(load_scene("standard", same)) == base, same
+    for other in (["materials.biofilm.youngs_modulus=1000"], ["physics.transport=coupled"],
+                  ["numerics.mesh.interface_size=3e-5"]):
+        assert scene_fingerprint(load_scene("standard", other)) != base, other
