@@ -100,19 +100,20 @@ class CoupledModel(FSIModel):
         return super().unknowns | {"concentration": int(self.transport.ndofs)}
 
     # ------------------------------------------------------------------ FSI → transport
+    def _at_nodes(self, field: np.ndarray) -> np.ndarray:
+        """A (2, N2) FSI vector field at the transport mesh's nodes (2, n_nodes)."""
+        return np.vstack([self._to_nodes @ field[0], self._to_nodes @ field[1]])
+
     def displacement_of(self, x: np.ndarray) -> np.ndarray:
         """The transport mesh's nodal displacement (2, n_nodes) [m] of FSI state ``x``."""
         s = self.problem.split(x)
-        if "u" not in s:
-            return np.zeros((2, self.transport.n_nodes))
-        return np.vstack([self._to_nodes @ s["u"][0], self._to_nodes @ s["u"][1]])
+        return self._at_nodes(s["u"]) if "u" in s else np.zeros((2, self.transport.n_nodes))
 
     def velocity_of(self, x: np.ndarray) -> np.ndarray:
         """The fluid velocity at the transport mesh's nodes (2, n_nodes) [m s⁻¹]: the transport
         interpolates it like its geometry (a P2 field of its own mesh, so that its convective
         flux and the global balance see the same velocity)."""
-        v = self.problem.split(x)["v"]
-        return np.vstack([self._to_nodes @ v[0], self._to_nodes @ v[1]])
+        return self._at_nodes(self.problem.split(x)["v"])
 
     # ------------------------------------------------------------------ start
     def initial_state(self) -> State:

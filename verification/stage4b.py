@@ -36,15 +36,6 @@ PRESETS = {
     "full": {"fsi": {}, "transport": {}, "fsi_end": 0.5, "record_window": 0.03, "replay_end": 1.0},
 }
 
-PAPER = {"Sh_mean_0": 25.7, "Sh_mean_max": 28.5, "Sh_enhancement_max": 0.11, "tail_enhancement": 0.27,
-         "tail_plateau_static": "13-14", "tail_plateau_moving": "17-18", "Sh_over_tip_frequency": 2.0,
-         "local_increase_near_tip": "0.50-1.35"}
-
-
-def _harm(nb: dict, key: str):
-    return (nb.get("Sh_harmonics") or {}).get(key, {}).get("dominant_harmonic")
-
-
 def _sets(d: dict) -> list[str]:
     return [f"{k}={v!r}" for k, v in d.items()]
 
@@ -55,25 +46,22 @@ def streamer_runs(out: Path, preset: str, quiet: bool = True) -> dict:
     from streamer.model import run_scene
     from streamer.scene import load_scene
 
+    def run_into(folder: Path, sets: list[str], what: str):
+        t0 = time.perf_counter()
+        sc = load_scene("standard", sets)
+        res = run_scene(sc, quiet=quiet, keep_going=True, observers=fsi_observers(sc, folder, quiet))
+        write_run(res, folder)
+        if res.failures:
+            raise RuntimeError(f"stage 4b {what} failed: {res.failures}")
+        return res, time.perf_counter() - t0
+
     p = PRESETS[preset]
     fsi_dir, rep_dir = out / "fsi", out / "replay"
-    t0 = time.perf_counter()
-    sc = load_scene("standard", _sets(p["fsi"]) + [f"numerics.time.end={p['fsi_end']!r}",
-                                                   f"numerics.replay.record_window={p['record_window']!r}"])
-    res = run_scene(sc, quiet=quiet, keep_going=True, observers=fsi_observers(sc, fsi_dir, quiet))
-    write_run(res, fsi_dir)
-    t_fsi = time.perf_counter() - t0
-    if res.failures:
-        raise RuntimeError(f"stage 4b FSI run failed: {res.failures}")
-    t0 = time.perf_counter()
-    sr = load_scene("standard", _sets(p["fsi"]) + _sets(p["transport"]) + [
-        "physics.transport=replay", f"numerics.replay.source={str(fsi_dir)!r}".replace("'", '"'),
-        f"numerics.time.end={p['replay_end']!r}"])
-    rr = run_scene(sr, quiet=quiet, keep_going=True, observers=fsi_observers(sr, rep_dir, quiet))
-    write_run(rr, rep_dir)
-    t_rep = time.perf_counter() - t0
-    if rr.failures:
-        raise RuntimeError(f"stage 4b replay failed: {rr.failures}")
+    res, t_fsi = run_into(fsi_dir, _sets(p["fsi"]) + [
+        f"numerics.time.end={p['fsi_end']!r}", f"numerics.replay.record_window={p['record_window']!r}"], "FSI run")
+    rr, t_rep = run_into(rep_dir, _sets(p["fsi"]) + _sets(p["transport"]) + [
+        "physics.transport=replay", f'numerics.replay.source="{fsi_dir}"',
+        f"numerics.time.end={p['replay_end']!r}"], "replay")
     return {"fsi_dir": str(fsi_dir), "replay_dir": str(rep_dir), "fsi_wall_s": t_fsi,
             "replay_wall_s": t_rep, "fsi_unknowns": res.results.get("unknowns"),
             "transport_unknowns": rr.results.get("unknowns"), "replay": rr.results.get("replay"),
@@ -90,7 +78,8 @@ def _mms() -> tuple[list, float, float]:
 
 
 def run(out: Path, quick: bool = True, quiet: bool = False, work_precision: bool = False) -> str:
-    from .stage4b_figures import field_figures, figures, numbers
+    from .ale_mms import table
+    from .stage4b_figures import field_figures, figures, numbers, paper_table
 
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
@@ -104,13 +93,7 @@ def run(out: Path, quick: bool = True, quiet: bool = False, work_precision: bool
                                                   "numbers": nb, "preset": preset}, indent=1, default=float))
     lines = ["# Stage 4b: the substrate on the moving streamer", "",
              f"Made by `streamer verify 4b{' --quick' if quick else ''}` (preset {preset}).", "",
-             "## Transport on a moving mesh: manufactured solutions", "",
-             "| study | element | levels | L² errors | observed order | expected |", "|---|---|---|---|---|---|"]
-    for s in studies:
-        lev = ", ".join(f"1/{r['n']}" if s["kind"] == "space" else f"{r['dt']:g}" for r in s["rows"])
-        lines.append(f"| {s['kind']} | P{s['element_order']} | {lev} | "
-                     + ", ".join(f"{r['l2']:.2e}" for r in s["rows"])
-                     + f" | {s['observed_order']:.2f} | {s['expected_order']} |")
+             "## Transport on a moving mesh: manufactured solutions", "", table(studies)]
     lines += ["", f"A uniform field under the same motion: max |c − 1| = {const:.1e}. ({t_mms:.0f} s)", "",
               "## The streamer (FSI recorded, transport replayed)", ""]
     tip = nb["tip"]
@@ -124,19 +107,6 @@ def run(out: Path, quick: bool = True, quiet: bool = False, work_precision: bool
               f"Transport replayed for {PRESETS[preset]['replay_end']} s ({cu} unknowns, "
               f"{runs['replay_wall_s']:.0f} s). Tip: amplitude {1e6 * (tip['amplitude'] or float('nan')):.1f} µm at "
               f"{tip['frequency'] or float('nan'):.1f} Hz ({'periodic' if tip['periodic'] else 'not periodic yet'}).", "",
-              "| quantity | this run | paper |", "|---|---|---|",
-              f"| Sh̄₀ (static) | {nb['Sh_mean_0']:.2f} | {PAPER['Sh_mean_0']} |",
-              f"| largest Sh̄ | {nb['Sh_mean']['max']:.2f} ({100 * nb['Sh_mean']['enhancement_of_max']:+.1f} %) "
-              f"| {PAPER['Sh_mean_max']} (+11 %) |",
-              f"| Sh̄ over the last period | {nb['Sh_mean']['last_period_mean']:.2f} "
-              f"({100 * nb['Sh_mean']['enhancement_of_mean']:+.1f} %) | — |",
-              f"| Sh̄_tail over the last period | {nb['Sh_tail']['last_period_mean']:.2f} "
-              f"({100 * nb['Sh_tail']['enhancement_of_mean']:+.1f} %) | +27 % |",
-              f"| tail Sh plateau, static / moving | {nb.get('tail_plateau', {}).get('static', float('nan')):.1f} / "
-              f"{nb.get('tail_plateau', {}).get('moving_last_period', float('nan')):.1f} | 13–14 / 17–18 |",
-              f"| Sh̄ oscillates at … × the tip frequency (dominant harmonic; Sh̄_tail, Sh̄_head) | "
-              f"{nb.get('Sh_frequency_over_tip_frequency')} ({_harm(nb, 'Sh_tail')}, {_harm(nb, 'Sh_head')}) | 2 |",
-              f"| largest local Sh increase near the tip (period mean) | {100 * (nb.get('local_increase_near_tip') or float('nan')):.0f} % | 50–135 % |",
-              "", f"Window of the last-period values: {nb['window_s'][0]:.4f}–{nb['window_s'][1]:.4f} s of the replay.", ""]
+              paper_table(nb)]
     lines += [f"![{p.stem}]({p.name})" for p in figs]
     return "\n".join(lines) + "\n"

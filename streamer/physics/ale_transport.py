@@ -59,7 +59,7 @@ from skfem.mesh import MeshTri, MeshTri2
 from ..solvers.newton import NewtonSolver
 from ..solvers.stepping import State, bdf_weights
 from .kinetics import Kinetics
-from .transport import TransportProblem
+from .transport import TransportProblem, lagrange_element
 
 log = logging.getLogger(__name__)
 
@@ -223,10 +223,10 @@ class ALETransport:
         return Basis(mesh, _geometry_element(self.mesh), intorder=self.intorder or 2 * self.order + 1)
 
     def problem_at(self, displacement: np.ndarray | Any, convective: np.ndarray | None,
-                   t: float = 0.0) -> TransportProblem:
+                   t: float = 0.0, basis: Basis | None = None) -> TransportProblem:
         """The stage-3 problem on the configuration ``displacement`` (2, n_nodes) [m] (or an
         already deformed mesh) with convective velocity (b − w) at its quadrature points (or
-        ``None``)."""
+        ``None``). ``basis``: the transport basis on that mesh, if already built."""
         t0 = time.perf_counter()
         src = self.source
         mesh = displacement if hasattr(displacement, "t") else self.deformed_mesh(displacement)
@@ -236,9 +236,8 @@ class ALETransport:
             dirichlet=self.dirichlet, source=src, solver=self.solver, intorder=self.intorder,
             time_dependent_dirichlet=self.time_dependent_dirichlet,
             shock_capturing=self.shock_capturing and convective is not None,
-            dc_scale=self.dc_scale, dc_ramp=self.dc_ramp)
-        if hasattr(self, "timings"):
-            self.timings["assembly_s"] += time.perf_counter() - t0
+            dc_scale=self.dc_scale, dc_ramp=self.dc_ramp, basis=basis)
+        self.timings["assembly_s"] += time.perf_counter() - t0
         return pr
 
     def split(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -286,7 +285,10 @@ class ALETransport:
             nodal = velocity
             velocity = self.mesh_velocity_at_qp(gb, velocity)
         conv = self.convective_velocity(w, velocity)
-        pr = self.problem_at(mesh, conv if np.any(conv) else None, t_new)
+        # the geometry's basis is the transport's own when their elements agree (P2 on curved
+        # P2 geometry, P1 on straight): built once per configuration
+        same = type(gb.elem) is type(lagrange_element(mesh, self.order))
+        pr = self.problem_at(mesh, conv if np.any(conv) else None, t_new, basis=gb if same else None)
         return pr, nodal
 
     @staticmethod

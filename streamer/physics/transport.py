@@ -157,6 +157,7 @@ class TransportProblem:
     dc_eps : κ, relative regularisation of |∇c| and |R| (ε_g = κ c_ref/h⊥) [-]
     dc_mode : "element" (ν from element RMS values, default) or "pointwise"
     dc_ramp : r, width of the limiter's C¹ ramp δ = D + r ν_max [-]
+    basis : a prebuilt skfem basis of ``mesh`` with this element (default: built here)
     """
 
     mesh: object
@@ -178,10 +179,16 @@ class TransportProblem:
     dc_eps: float = 1e-3
     dc_mode: str = "element"
     dc_ramp: float = 0.0
+    #: an already built basis of this mesh, element and quadrature (a caller that needs one
+    #: anyway, e.g. the moving-mesh transport, passes it instead of building it twice)
+    basis: Basis | None = None
 
     def __post_init__(self) -> None:
         self.element = lagrange_element(self.mesh, self.order)
-        self.basis = Basis(self.mesh, self.element, intorder=self.intorder or 2 * self.order + 1)
+        if self.basis is None:
+            self.basis = Basis(self.mesh, self.element, intorder=self.intorder or 2 * self.order + 1)
+        elif self.basis.mesh is not self.mesh or type(self.basis.elem) is not type(self.element):
+            raise ValueError("TransportProblem: the given basis is not of this mesh and element")
         nel = self.mesh.t.shape[1]
         D = np.broadcast_to(np.asarray(self.diffusivity, dtype=float), (nel,))
         if np.any(D <= 0):
@@ -380,7 +387,7 @@ class TransportProblem:
         return cache[key]
 
     def _reaction_quadrature(self, c, jacobian, supg_only):
-        B, T, el = self._reaction_operators(supg_only)
+        B, T, _ = self._reaction_operators(supg_only)
         cq = B @ c
         Rq = self.kinetics(cq)
         r = T @ Rq
