@@ -147,15 +147,16 @@ def fsi_observers(scene, out: Path, quiet: bool = True, series_rows=None) -> lis
                             TerminationObserver)
 
     n = scene.numerics
+    interval = n.checkpoint_interval or n.t_end / 20
     series = SeriesObserver(Path(out) / "series.csv", rows=series_rows)
-    obs = [series, CheckpointObserver(out, n.checkpoint_interval or n.t_end / 20,
-                                      scene_fingerprint(scene), series)]
+    obs = [series]
+    if n.replay.get("record_window", 0) > 0 and scene.physics.transport != "replay":
+        from .replay import CycleRecorder  # before the checkpoint: its saved window reaches it
+
+        obs.append(CycleRecorder(out, n.replay["record_window"], scene, interval))
+    obs.append(CheckpointObserver(out, interval, scene_fingerprint(scene), series))
     if n.output_interval > 0 and scene.write_fields:
         obs.append(FieldSeriesObserver(Path(out) / "fields", n.output_interval))
-    if n.replay.get("record_window", 0) > 0 and scene.physics.transport != "replay":
-        from .replay import CycleRecorder
-
-        obs.append(CycleRecorder(out, n.replay["record_window"], scene))
     if scene.physics.transport in ("coupled", "replay"):
         from .observers import SurfaceSeriesObserver
 

@@ -115,22 +115,49 @@ def load_cycle(source: str | Path) -> Cycle:
 
 
 class CycleRecorder(Observer):
-    """Keeps the last ``window`` seconds of FSI states; writes ``cycle.npz`` at the end."""
+    """Keeps the last ``window`` seconds of FSI states; writes ``cycle.npz`` at the end.
 
-    def __init__(self, folder, window: float, scene: Scene):
+    With ``interval`` (the run's checkpoint interval) it also saves the window kept so far to
+    ``cycle_window.npz`` on the checkpoints' schedule, and a resumed run starts from it (the
+    states up to the resumed time), so that a run killed near its end still records a whole
+    window. It must act before the checkpoint observer, so that the saved window always reaches
+    the checkpoint's time."""
+
+    WINDOW_FILE = "cycle_window.npz"
+
+    def __init__(self, folder, window: float, scene: Scene, interval: float = 0.0):
+        from .observers import IntervalObserver
+
         self.folder = Path(folder)
         self.window = float(window)
         self.definition = motion_definition(scene)
         self.buffer: deque = deque()
         self.report: dict = {}
+        self._saver = IntervalObserver(interval) if interval > 0 else None
 
     def start(self, state, model) -> None:
-        self.buffer.append((state.t, state.x.copy()))
+        saved = self.folder / self.WINDOW_FILE
+        if state.step > 0 and saved.exists():  # a resumed run: what was kept before it
+            with np.load(saved, allow_pickle=False) as a:
+                if str(a["fingerprint"]) == _fingerprint(self.definition):
+                    keep = a["t"] <= state.t + 1e-12
+                    self.buffer.extend(zip(a["t"][keep].tolist(), a["X"][keep]))
+        if not self.buffer or self.buffer[-1][0] < state.t - 1e-12:
+            self.buffer.append((state.t, state.x.copy()))
 
     def step(self, state, model) -> None:
         self.buffer.append((state.t, state.x.copy()))
         while self.buffer and self.buffer[0][0] < state.t - self.window - 1e-12:
             self.buffer.popleft()
+        if self._saver is not None and self._saver.due(state):
+            self._save_window()
+
+    def _save_window(self) -> None:
+        self.folder.mkdir(parents=True, exist_ok=True)
+        tmp = self.folder / (self.WINDOW_FILE + ".tmp.npz")
+        np.savez(tmp, t=np.array([b[0] for b in self.buffer]), X=np.array([b[1] for b in self.buffer]),
+                 fingerprint=_fingerprint(self.definition))
+        tmp.replace(self.folder / self.WINDOW_FILE)
 
     def finish(self, state, model, error=None) -> None:
         try:

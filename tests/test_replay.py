@@ -82,3 +82,18 @@ def test_replay_without_a_recording_is_refused(tmp_path, capsys):
                  "--set", "numerics.time.end=0.002"] + _args(FSI + TRANSPORT))
     assert code == 2
     assert "cycle.npz" in capsys.readouterr().err
+
+
+def test_a_resumed_recording_keeps_the_window_before_the_resume(recording, tmp_path):
+    """Killed (here: stopped) at 5 ms and resumed to 9 ms, the recording is the straight run's:
+    the window kept before the resume is saved with the checkpoints and taken up again."""
+    out = tmp_path / "resumed"
+    common = ["--quiet", "--out", str(out), "--set", "numerics.replay.record_window=0.009",
+              "--set", "numerics.time.checkpoint_interval=0.001"] + _args(FSI)
+    assert main(["run", "standard", "--set", "numerics.time.end=0.005"] + common) == 0
+    assert main(["run", "standard", "--resume", str(out), "--set", "numerics.time.end=0.009"]
+                + common) == 0
+    straight, resumed = load_cycle(recording), load_cycle(out)
+    assert resumed.phases == straight.phases and resumed.t0 == pytest.approx(straight.t0, abs=1e-12)
+    scale = np.abs(straight.states).max()
+    assert np.abs(resumed.states - straight.states).max() <= 1e-8 * scale
