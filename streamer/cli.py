@@ -28,45 +28,18 @@ def argv_of(args) -> list[str]:
 
 
 def cmd_run(args) -> int:
-    from .io import write_run
-    from .model import run_scene
+    from .runner import resume_point, run_in_folder
 
     scene = load_scene(args.scene, args.set)  # SceneError before any output exists
     out = Path(args.out or args.resume or Path("results") / scene.name)
-    kwargs = {}
-    from .fsi_model import is_fsi_scene
-
-    if args.resume and not is_fsi_scene(scene):
-        raise SceneError(f"--resume {args.resume!r} is not allowed: scene {scene.name!r} does not "
-                         "step in time (only unsteady or elastic channel scenes checkpoint)")
     if args.resume:
-        from .fsi_model import scene_fingerprint
-        from .observers import load_checkpoint
-
-        ck = Path(args.resume) / "checkpoint.npz"
-        if not ck.exists():
-            raise SceneError(f"--resume {args.resume!r} is not allowed: it holds no checkpoint.npz")
-        state, fp, rows = load_checkpoint(args.resume)
-        if fp != scene_fingerprint(scene):
-            raise SceneError(f"--resume {args.resume!r} is not allowed: its checkpoint was written "
-                             f"by another scene (or other mesh/physics/materials) than {scene.name!r}; "
-                             "expected a folder written by this scene")
-        if state.t >= scene.numerics.t_end:
-            raise SceneError(f"--resume {args.resume!r}: the checkpoint is at t = {state.t:g} s, "
-                             f"not before numerics.time.end = {scene.numerics.t_end:g} s; expected "
-                             "a later end (--set numerics.time.end=...)")
-        kwargs.update(resume=state, series_rows=rows)
-    if is_fsi_scene(scene):
-        from .io import fsi_observers
-
-        kwargs["observers"] = fsi_observers(scene, out, args.quiet, kwargs.get("series_rows"))
+        resume_point(scene, args.resume)  # refused here, before anything is printed or written
     if not args.quiet:
         print(f"scene {scene.name!r}: {scene.description}")
         print(f"dimensionless groups: {_fmt_groups(scene.groups())}")
-    result = run_scene(scene, quiet=args.quiet, keep_going=True, **kwargs)
-    result.results["command"] = "streamer " + " ".join(
+    command = "streamer " + " ".join(
         a if a and all(c not in a for c in " ;&|'\"$") else repr(a) for a in (argv_of(args)))
-    written = write_run(result, out)
+    result = run_in_folder(scene, out, quiet=args.quiet, resume=args.resume, command=command)
     stopped = {k: v for k, v in result.failures.items() if k in ("interrupted", "time stepping")}
     if stopped:
         what = "; ".join(stopped.values())
@@ -96,7 +69,7 @@ def cmd_run(args) -> int:
                 print(f"  {k:16s} {r[k]:.6g}")
         print(f"  unknowns         {json.dumps({k: int(v) for k, v in r['unknowns'].items()})}")
         print(f"  wall time        {r['wall_time_s']:.2f} s")
-        print(f"wrote {len(written)} files to {out}/")
+        print(f"wrote the run's files to {out}/")
     return 0
 
 
