@@ -126,6 +126,39 @@ def cmd_reproduce(args) -> int:
     return 0
 
 
+def cmd_sweep(args) -> int:
+    from .io import write_csv, write_json
+    from .sweep import load_sweep, result_row, run_sweep
+
+    cases = load_sweep(args.file)  # SceneError (exit 2) before anything runs or is written
+    if args.workers is not None and args.workers < 1:
+        raise SceneError(f"--workers {args.workers} is not allowed: expected at least 1")
+    if args.retries < 0:
+        raise SceneError(f"--retries {args.retries} is not allowed: expected 0 or more")
+    out = Path(args.out or Path("results") / f"sweep-{Path(args.file).stem}")
+    cache = Path(args.cache or out / "cases")
+    records = run_sweep(cases, cache, address=args.scheduler, workers=args.workers,
+                        retries=args.retries, quiet=args.quiet, desc=Path(args.file).stem)
+    rows = [result_row(r) for r in records]
+    write_json(out / "sweep.json", {"file": str(args.file), "cache": str(cache), "records": records})
+    keys = list(dict.fromkeys(k for r in rows for k in r))
+    write_csv(out / "sweep.csv", [{k: r.get(k, "") for k in keys} for r in rows])
+    failed = [r for r in rows if r["status"] == "failed"]
+    if not args.quiet:
+        for r in rows:
+            sh = r.get("Sh_mean")
+            print(f"  {r['label']:40s} {r['status']:26s} Sh_mean {sh:.5g}" if sh is not None
+                  else f"  {r['label']:40s} {r['status']}")
+        print(f"wrote {out / 'sweep.csv'} and sweep.json; cases cached in {cache}/")
+    if failed:
+        print(f"streamer: error: {len(failed)} of {len(rows)} case(s) failed: "
+              + "; ".join(f"{r['label']}: {r['error']}" for r in failed)
+              + f". The others are in {out / 'sweep.csv'}; a rerun retries only the failed ones",
+              file=sys.stderr)
+        return 1
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(
         prog="streamer",
@@ -164,6 +197,19 @@ def build_parser() -> argparse.ArgumentParser:
     v.add_argument("--out", help="output folder (default results/verification)")
     common(v, scene=False)
     v.set_defaults(func=cmd_verify)
+
+    sw = sub.add_parser("sweep", help="run a parameter sweep (a TOML file) on dask.distributed, "
+                        "each case cached under a hash of its scenes")
+    sw.add_argument("file", help="sweep file: scene, kind (static|moving), sets, [vary] lists")
+    sw.add_argument("--out", help="folder of sweep.csv / sweep.json (default results/sweep-<file>)")
+    sw.add_argument("--cache", help="case cache folder (default <out>/cases); a rerun skips finished "
+                    "cases and resumes the others")
+    sw.add_argument("--scheduler", metavar="ADDRESS",
+                    help="an existing dask scheduler (tcp://host:port); default a local cluster")
+    sw.add_argument("--workers", type=int, help="local cluster: worker processes (default: cores)")
+    sw.add_argument("--retries", type=int, default=2, help="retries of a case that raises (default 2)")
+    sw.add_argument("--quiet", action="store_true", help="no progress bars or messages")
+    sw.set_defaults(func=cmd_sweep)
 
     rp = sub.add_parser("reproduce", help="run every stage that exists and write the report")
     rp.add_argument("--preset", choices=("quick", "full"), default="quick")
