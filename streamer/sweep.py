@@ -80,9 +80,9 @@ class Case:
                 if not getattr(self, name) > 0:
                     raise SceneError(f"sweep case {self.label or self.scene!r}: {name} = "
                                      f"{getattr(self, name)!r} is not allowed: expected > 0 s")
-            if self.record_window >= self.fsi_end:
+            if self.record_window > self.fsi_end:
                 raise SceneError(f"sweep case {self.label or self.scene!r}: record_window = "
-                                 f"{self.record_window!r} is not allowed: expected below fsi_end "
+                                 f"{self.record_window!r} is not allowed: expected at most fsi_end "
                                  f"= {self.fsi_end!r}")
 
     def scenes(self, folder: Path | None = None) -> dict[str, Scene]:
@@ -134,7 +134,7 @@ def load_result(cache, case: Case) -> dict | None:
         return None
 
 
-def _ensure_run(scene: Scene, folder: Path) -> tuple[dict, dict]:
+def _ensure_run(scene: Scene, folder: Path, quiet: bool = True) -> tuple[dict, dict]:
     """Run ``scene`` into ``folder`` unless it already finished there; resume from its
     checkpoint if it has a usable one. Returns (summary, how: fresh / resumed from t / kept)."""
     from .runner import finished_run, resume_point, run_in_folder
@@ -151,7 +151,7 @@ def _ensure_run(scene: Scene, folder: Path) -> tuple[dict, dict]:
             log.info("sweep: not resuming %s (%s); starting again", folder, exc)
     if resume is None and folder.exists():
         shutil.rmtree(folder)
-    result = run_in_folder(scene, folder, quiet=True, resume=resume)
+    result = run_in_folder(scene, folder, quiet=quiet, resume=resume)
     if result.failures:
         raise CaseFailure(f"the run in {folder} failed: " + "; ".join(
             f"{k}: {v}" for k, v in result.failures.items()))
@@ -164,10 +164,14 @@ def _write_json(path: Path, data: dict) -> None:
     write_json(path, data)
 
 
-def run_case(case: Case, cache: str) -> dict:
+def run_case(case: Case, cache: str, quiet: bool = True) -> dict:
     """Run one case into its cache folder (on a worker, or here) and return its record:
     the case, its key, per run the summary's ``results`` and groups and how it ran, the
-    attempts so far, and for a moving case whether the tail kept oscillating."""
+    attempts so far, and for a moving case whether the tail kept oscillating. A finished case
+    is read back from the cache. ``quiet``: no progress bars (workers run quiet)."""
+    done = load_result(cache, case)
+    if done is not None:
+        return done
     folder = case_folder(cache, case)
     folder.mkdir(parents=True, exist_ok=True)
     _write_json(folder / "case.json", {"case": _case_dict(case), "definition": case.definition()})
@@ -184,9 +188,9 @@ def run_case(case: Case, cache: str) -> dict:
                                 **how}
 
     if case.kind == "static":
-        keep("run", *_ensure_run(scenes["run"], folder / "run"))
+        keep("run", *_ensure_run(scenes["run"], folder / "run", quiet))
     else:
-        keep("fsi", *_ensure_run(scenes["fsi"], folder / "fsi"))
+        keep("fsi", *_ensure_run(scenes["fsi"], folder / "fsi", quiet))
         from .replay import CYCLE_FILE
 
         if not (folder / "fsi" / CYCLE_FILE).exists():
@@ -195,7 +199,7 @@ def run_case(case: Case, cache: str) -> dict:
                                 f"{case.record_window:g} s (see {folder / 'fsi' / 'summary.json'})")
         else:
             record["oscillating"] = True
-            keep("replay", *_ensure_run(scenes["replay"], folder / "replay"))
+            keep("replay", *_ensure_run(scenes["replay"], folder / "replay", quiet))
     record["attempts"] = len((folder / ATTEMPTS_FILE).read_text().splitlines())
     record["case_wall_time_s"] = time.perf_counter() - t0
     _write_json(folder / RESULT_FILE, record)

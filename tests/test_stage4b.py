@@ -2,6 +2,7 @@
 transport, the paper's figures and numbers — on a tiny preset (coarse meshes, milliseconds)."""
 
 import json
+from pathlib import Path
 
 import pytest
 
@@ -30,5 +31,6 @@ def test_stage4b_pipeline_writes_figures_and_the_paper_table(tiny, tmp_path):
     nb = json.loads((tmp_path / "numbers.json").read_text())
     assert nb["Sh_mean_0"] > 0 and nb["Sh_mean"]["max"] > 0
     assert "| Sh̄₀ (static) |" in text and "25.7" in text and "not periodic yet" in text
-    rows = (tmp_path / "replay" / "series.csv").read_text().splitlines()
+    runs = json.loads((tmp_path / "stage4b.json").read_text())["runs"]
+    rows = (Path(runs["replay_dir"]) / "series.csv").read_text().splitlines()
     assert len(rows) > 20

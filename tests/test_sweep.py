@@ -46,8 +46,8 @@ def test_the_key_follows_the_physics_not_its_spelling():
 def test_bad_cases_are_refused():
     with pytest.raises(SceneError, match="kind 'dynamic' is not allowed"):
         Case("dynamic", "standard")
-    with pytest.raises(SceneError, match="record_window = 0.007 is not allowed"):
-        Case(**{**MOVING, "record_window": 0.007})
+    with pytest.raises(SceneError, match="record_window = 0.008 is not allowed"):
+        Case(**{**MOVING, "record_window": 0.008})
     with pytest.raises(SceneError, match="replay_end"):
         Case(**{**MOVING, "replay_end": 0.0})
     with pytest.raises(SceneError, match="youngs_modulus"):

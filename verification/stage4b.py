@@ -40,32 +40,33 @@ def _sets(d: dict) -> list[str]:
     return [f"{k}={v!r}" for k, v in d.items()]
 
 
-def streamer_runs(out: Path, preset: str, quiet: bool = True) -> dict:
-    """FSI with a recording, then the replayed transport; returns their folders and wall times."""
-    from streamer.io import fsi_observers, write_run
-    from streamer.model import run_scene
-    from streamer.scene import load_scene
-
-    def run_into(folder: Path, sets: list[str], what: str):
-        t0 = time.perf_counter()
-        sc = load_scene("standard", sets)
-        res = run_scene(sc, quiet=quiet, keep_going=True, observers=fsi_observers(sc, folder, quiet))
-        write_run(res, folder)
-        if res.failures:
-            raise RuntimeError(f"stage 4b {what} failed: {res.failures}")
-        return res, time.perf_counter() - t0
+def streamer_case(preset: str):
+    """The stage's streamer run as a sweep case (:class:`streamer.sweep.Case`): the FSI of the
+    ``standard`` scene recorded, then the transport replayed; cached like Fig. 7's cases (the
+    Fig. 7 sweep of the same preset reuses it)."""
+    from streamer.sweep import Case
 
     p = PRESETS[preset]
-    fsi_dir, rep_dir = out / "fsi", out / "replay"
-    res, t_fsi = run_into(fsi_dir, _sets(p["fsi"]) + [
-        f"numerics.time.end={p['fsi_end']!r}", f"numerics.replay.record_window={p['record_window']!r}"], "FSI run")
-    rr, t_rep = run_into(rep_dir, _sets(p["fsi"]) + _sets(p["transport"]) + [
-        "physics.transport=replay", f'numerics.replay.source="{fsi_dir}"',
-        f"numerics.time.end={p['replay_end']!r}"], "replay")
-    return {"fsi_dir": str(fsi_dir), "replay_dir": str(rep_dir), "fsi_wall_s": t_fsi,
-            "replay_wall_s": t_rep, "fsi_unknowns": res.results.get("unknowns"),
-            "transport_unknowns": rr.results.get("unknowns"), "replay": rr.results.get("replay"),
-            "tip": res.results.get("tip_uy")}
+    return Case("moving", "standard", tuple(_sets(p["fsi"])), tuple(_sets(p["transport"])),
+                fsi_end=p["fsi_end"], record_window=p["record_window"], replay_end=p["replay_end"],
+                label=f"standard ({preset})")
+
+
+def streamer_runs(out: Path, preset: str, quiet: bool = True) -> dict:
+    """FSI with a recording, then the replayed transport (in ``out/cases``, reused when done);
+    returns their folders and wall times."""
+    from streamer.sweep import case_folder, run_case
+
+    case = streamer_case(preset)
+    rec = run_case(case, str(out / "cases"), quiet=quiet)
+    if not rec.get("oscillating"):
+        raise RuntimeError(f"stage 4b: the streamer's FSI run gave no cycle to replay: {rec.get('reason')}")
+    folder = case_folder(out / "cases", case)
+    fsi, rep = rec["runs"]["fsi"], rec["runs"]["replay"]
+    return {"fsi_dir": str(folder / "fsi"), "replay_dir": str(folder / "replay"),
+            "fsi_wall_s": fsi["wall_time_s"], "replay_wall_s": rep["wall_time_s"],
+            "fsi_unknowns": fsi["unknowns"], "transport_unknowns": rep["unknowns"],
+            "replay": rep["results"].get("replay"), "tip": fsi["results"].get("tip_uy")}
 
 
 def _mms() -> tuple[list, float, float]:
