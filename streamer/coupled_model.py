@@ -122,9 +122,9 @@ class CoupledModel(FSIModel):
         tr, c0 = self.transport, self.scene.materials.inlet_concentration
         from .solvers.steady import solve_steady
 
-        # the steady static substrate field, in the static flow (without the kick's seed)
-        kick = self.scene.numerics.kick
-        x_static = state.x - self.kick_field(kick) if kick else state.x
+        # the steady static substrate field, in the static flow (without the kick's seed; not
+        # state.x minus the kick, which differs where Dirichlet values replaced the seed)
+        x_static = self.static_x if self.static_x is not None else state.x
         d = self.displacement_of(x_static)
         gb = tr.geometry_basis(tr.deformed_mesh(d))
         self._static_velocity = tr.material_frame(self.velocity_of(x_static), None)

@@ -73,6 +73,8 @@ class FSIModel:
     components: list[str]
     timings: dict[str, float] = field(default_factory=dict)
     build_time_s: float = 0.0
+    #: the steady static state of a steady start, before the kick's seed (set by initial_state)
+    static_x: Any = field(default=None, repr=False)
 
     def __post_init__(self):
         self.tip_dof = self.problem.nearest_dof(self._geometry().tip_point)
@@ -137,8 +139,10 @@ class FSIModel:
         """The state at t = 0: rest, or the steady rigid flow (``numerics.fsi.start``)."""
         t0 = time.perf_counter()
         n = self.scene.numerics
+        self.static_x = None
         if self.scene.physics.flow == "unsteady" and n.fsi_start == "steady":
             x = self.steady_rigid_flow()
+            self.static_x = x.copy()  # the static state itself, before the seed
             if n.kick:
                 x = self.problem.apply_dirichlet(x + self.kick_field(n.kick), 0.0)
         else:

@@ -35,6 +35,19 @@ def test_uniform_field_stays_uniform_under_the_streamers_motion():
     assert moved > 1e-7  # the mesh did move (tip velocity 0.1 m/s for 0.8 ms)
 
 
+def test_the_static_start_does_not_see_the_kick():
+    """Sh̄₀ is the static streamer's, whatever seed starts the tail (a bug once solved the static
+    field in the steady flow minus the seed, which left −kick on the tail's fixed nodes)."""
+    sh0 = []
+    for kick in (0.0, 0.1):
+        m = build_model(load_scene("standard", COARSE + ["numerics.time.end=8e-4",
+                                                         f"numerics.fsi.kick={kick}"]))
+        state = m.initial_state()
+        sh0.append(m._transport_row(state)["Sh_mean"])
+        np.testing.assert_array_equal(m.static_x, m.steady_rigid_flow())
+    assert sh0[1] == pytest.approx(sh0[0], rel=1e-10)
+
+
 def test_coupled_run_records_sherwood_and_resumes_exactly(tmp_path):
     common = ["--quiet"] + [a for kv in COARSE for a in ("--set", kv)]
     straight, part = tmp_path / "straight", tmp_path / "part"
