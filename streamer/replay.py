@@ -46,6 +46,8 @@ log = logging.getLogger(__name__)
 __all__ = ["Cycle", "CycleRecorder", "ReplayModel", "build_replay_model", "load_cycle", "motion_definition"]
 
 CYCLE_FILE = "cycle.npz"
+#: what the recorder found (period, defect; or why no cycle was written)
+REPORT_FILE = "cycle.json"
 
 
 def motion_definition(scene: Scene) -> dict:
@@ -165,6 +167,12 @@ class CycleRecorder(Observer):
         except ValueError as exc:  # not enough of a cycle: say so, keep the run's results
             self.report = {"written": False, "reason": str(exc)}
             log.warning("cycle recording: %s", exc)
+            old = self.folder / CYCLE_FILE
+            if old.exists():  # a cycle of an earlier, shorter run is not this run's
+                old.unlink()
+        from .io import write_json
+
+        write_json(self.folder / REPORT_FILE, self.report)
 
     def write(self, model) -> dict:
         t = np.array([b[0] for b in self.buffer])

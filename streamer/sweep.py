@@ -191,12 +191,13 @@ def run_case(case: Case, cache: str, quiet: bool = True) -> dict:
         keep("run", *_ensure_run(scenes["run"], folder / "run", quiet))
     else:
         keep("fsi", *_ensure_run(scenes["fsi"], folder / "fsi", quiet))
-        from .replay import CYCLE_FILE
+        from .replay import CYCLE_FILE, REPORT_FILE
 
         if not (folder / "fsi" / CYCLE_FILE).exists():
+            report = folder / "fsi" / REPORT_FILE
+            why = json.loads(report.read_text()).get("reason") if report.exists() else "no recording"
             record["oscillating"] = False
-            record["reason"] = ("the FSI run left no cycle: no periodic tip motion in its last "
-                                f"{case.record_window:g} s (see {folder / 'fsi' / 'summary.json'})")
+            record["reason"] = f"the FSI run left no cycle to replay: {why}"
         else:
             record["oscillating"] = True
             keep("replay", *_ensure_run(scenes["replay"], folder / "replay", quiet))
@@ -348,7 +349,7 @@ def result_row(record: dict) -> dict:
     runs = record["runs"]
     if case["kind"] == "static":
         r = runs["run"]["results"]
-        row.update(status="done", Re=runs["run"]["groups"].get("Re"),
+        row.update(status="done", Re=runs["run"]["groups"].get("Re"), Sh_mean_0=r.get("Sh_mean_0"),
                    Sh_mean=_stat(r, "Sh_mean"), Sh_head=_stat(r, "Sh_head"), Sh_tail=_stat(r, "Sh_tail"))
     else:
         f = runs["fsi"]["results"]
