@@ -15,7 +15,7 @@ from pathlib import Path
 
 from .scene import SceneError, load_scene, shipped_scenes
 
-STAGES = ("1", "2", "3", "turek-hron")
+STAGES = ("1", "2", "3", "turek-hron", "4b")
 
 
 def _fmt_groups(groups: dict) -> str:
@@ -103,8 +103,15 @@ def cmd_verify(args) -> int:
     if args.case and stages != ["turek-hron"]:
         raise SceneError(f"--case {args.case!r} is not allowed here: it selects Turek-Hron cases "
                          "(streamer verify turek-hron --case CSM1,FSI1)")
+    if (args.scheduler or args.workers is not None) and "4b" not in stages:
+        raise SceneError("--scheduler/--workers are not allowed here: they set the cluster of "
+                         "stage 4b's Fig. 7 sweep (streamer verify 4b --scheduler ADDRESS)")
+    if args.workers is not None and args.workers < 1:
+        raise SceneError(f"--workers {args.workers} is not allowed: expected at least 1")
     for st in stages:
         opts = {"cases": args.case.split(",")} if args.case else {}
+        if st == "4b":
+            opts = {"scheduler": args.scheduler, "workers": args.workers}
         report = studies.run_stage(st, out=out, quick=args.quick, quiet=args.quiet,
                                    work_precision=args.work_precision, **opts)
         if not args.quiet:
@@ -119,7 +126,11 @@ def cmd_reproduce(args) -> int:
 
     out = Path(args.out or "results")
     t0 = time.perf_counter()
-    text = studies.reproduce(out=out, preset=args.preset, quiet=args.quiet)
+    if args.workers is not None and args.workers < 1:
+        raise SceneError(f"--workers {args.workers} is not allowed: expected at least 1")
+    studies.parse_only(args.only)  # a bad --only is refused before anything is written
+    text = studies.reproduce(out=out, preset=args.preset, quiet=args.quiet, only=args.only,
+                             scheduler=args.scheduler, workers=args.workers)
     if not args.quiet:
         print(text)
         print(f"report: {out / 'report.md'}  ({time.perf_counter() - t0:.0f} s)")
@@ -195,6 +206,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help="also run the work-precision (error vs wall time) benchmark")
     v.add_argument("--case", help="turek-hron only: comma-separated cases (CSM1,...,FSI3; default all)")
     v.add_argument("--out", help="output folder (default results/verification)")
+    v.add_argument("--scheduler", metavar="ADDRESS",
+                   help="4b only: Fig. 7's sweep on an existing dask scheduler; default a local cluster")
+    v.add_argument("--workers", type=int, help="4b only: local cluster worker processes (default: cores)")
     common(v, scene=False)
     v.set_defaults(func=cmd_verify)
 
@@ -214,6 +228,12 @@ def build_parser() -> argparse.ArgumentParser:
     rp = sub.add_parser("reproduce", help="run every stage that exists and write the report")
     rp.add_argument("--preset", choices=("quick", "full"), default="quick")
     rp.add_argument("--out", help="output folder (default results)")
+    rp.add_argument("--only", metavar="ITEMS", help="comma-separated stages (1,2,3,turek-hron,4b) "
+                    "and/or the paper's figures (fig2,...,fig7): run only what they need")
+    rp.add_argument("--scheduler", metavar="ADDRESS", help="Fig. 7's sweep on an existing dask "
+                    "scheduler (tcp://host:port); default a local cluster")
+    rp.add_argument("--workers", type=int, help="local cluster of the Fig. 7 sweep: worker "
+                    "processes (default: cores)")
     common(rp, scene=False)
     rp.set_defaults(func=cmd_reproduce)
     return p

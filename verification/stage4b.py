@@ -78,36 +78,59 @@ def _mms() -> tuple[list, float, float]:
     return studies, ale_mms.constant_check(), time.perf_counter() - t0
 
 
-def run(out: Path, quick: bool = True, quiet: bool = False, work_precision: bool = False) -> str:
+#: the paper's figures this stage makes (2–6 from the streamer run, 7 from the Re sweep)
+FIGURES = ("fig2", "fig3", "fig4", "fig5", "fig6", "fig7")
+
+
+def run(out: Path, quick: bool = True, quiet: bool = False, work_precision: bool = False,
+        figures: set[str] | None = None, scheduler: str | None = None, workers: int | None = None) -> str:
+    """The stage's report. ``figures``: only these of :data:`FIGURES` (and only the runs they
+    need: no MMS; the streamer run for Figs. 2–6, the sweep for Fig. 7); default everything.
+    ``scheduler`` / ``workers``: the Fig. 7 sweep's dask cluster (default a local one)."""
     from .ale_mms import table
-    from .stage4b_figures import field_figures, figures, numbers, paper_table
+    from .stage4b_figures import field_figures, figures as series_figures, numbers, paper_table
 
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     preset = "quick" if quick else "full"
-    studies, const, t_mms = _mms()
-    runs = streamer_runs(out, preset, quiet)
-    rep = Path(runs["replay_dir"])
-    figs = figures(rep, out) + field_figures(rep, out)
-    nb = numbers(rep)
-    (out / "stage4b.json").write_text(json.dumps({"mms": studies, "constant": const, "runs": runs,
-                                                  "numbers": nb, "preset": preset}, indent=1, default=float))
+    wanted = set(FIGURES) if figures is None else set(figures)
+    command = f"streamer verify 4b{' --quick' if quick else ''}"
     lines = ["# Stage 4b: the substrate on the moving streamer", "",
-             f"Made by `streamer verify 4b{' --quick' if quick else ''}` (preset {preset}).", "",
-             "## Transport on a moving mesh: manufactured solutions", "", table(studies)]
-    lines += ["", f"A uniform field under the same motion: max |c − 1| = {const:.1e}. ({t_mms:.0f} s)", "",
-              "## The streamer (FSI recorded, transport replayed)", ""]
-    tip = nb["tip"]
-    rp = runs["replay"] or {}
-    fu = (runs["fsi_unknowns"] or {}).get("fsi")
-    cu = (runs["transport_unknowns"] or {}).get("concentration")
-    lines += [f"FSI: `standard` to t = {PRESETS[preset]['fsi_end']} s ({fu} unknowns, "
-              f"{runs['fsi_wall_s']:.0f} s); recorded period {1e3 * rp.get('period_s', float('nan')):.3f} ms "
-              f"({rp.get('phases')} phases), periodicity defect {100 * rp.get('periodicity_defect', {}).get('u', float('nan')):.1f} % "
-              f"(displacement), {100 * rp.get('periodicity_defect', {}).get('v', float('nan')):.1f} % (velocity). "
-              f"Transport replayed for {PRESETS[preset]['replay_end']} s ({cu} unknowns, "
-              f"{runs['replay_wall_s']:.0f} s). Tip: amplitude {1e6 * (tip['amplitude'] or float('nan')):.1f} µm at "
-              f"{tip['frequency'] or float('nan'):.1f} Hz ({'periodic' if tip['periodic'] else 'not periodic yet'}).", "",
-              paper_table(nb)]
-    lines += [f"![{p.stem}]({p.name})" for p in figs]
+             f"Made by `{command}` (preset {preset})"
+             + (f", figures {', '.join(sorted(wanted))} only" if figures is not None else "") + ".", ""]
+    record: dict = {"preset": preset}
+    if figures is None:
+        studies, const, t_mms = _mms()
+        record.update(mms=studies, constant=const)
+        lines += ["## Transport on a moving mesh: manufactured solutions", "", table(studies), "",
+                  f"A uniform field under the same motion: max |c − 1| = {const:.1e}. ({t_mms:.0f} s)", ""]
+    if wanted & set(FIGURES[:5]):
+        runs = streamer_runs(out, preset, quiet)
+        rep = Path(runs["replay_dir"])
+        figs = series_figures(rep, out) + field_figures(rep, out)
+        nb = numbers(rep)
+        record.update(runs=runs, numbers=nb)
+        tip = nb["tip"]
+        rp = runs["replay"] or {}
+        fu = (runs["fsi_unknowns"] or {}).get("fsi")
+        cu = (runs["transport_unknowns"] or {}).get("concentration")
+        defect = rp.get("periodicity_defect", {})
+        lines += ["## The streamer (FSI recorded, transport replayed)", "",
+                  f"FSI: `standard` to t = {PRESETS[preset]['fsi_end']} s ({fu} unknowns, "
+                  f"{runs['fsi_wall_s']:.0f} s); recorded period {1e3 * rp.get('period_s', float('nan')):.3f} ms "
+                  f"({rp.get('phases')} phases), periodicity defect {100 * defect.get('u', float('nan')):.1f} % "
+                  f"(displacement), {100 * defect.get('v', float('nan')):.1f} % (velocity). "
+                  f"Transport replayed for {PRESETS[preset]['replay_end']} s ({cu} unknowns, "
+                  f"{runs['replay_wall_s']:.0f} s). Tip: amplitude {1e6 * (tip['amplitude'] or float('nan')):.1f} µm at "
+                  f"{tip['frequency'] or float('nan'):.1f} Hz ({'periodic' if tip['periodic'] else 'not periodic yet'}).", "",
+                  paper_table(nb), ""]
+        lines += [f"![{p.stem}]({p.name})" for p in figs if p.stem in wanted]
+    if "fig7" in wanted:
+        from . import stage4b_fig7
+
+        an = stage4b_fig7.run(out, preset, address=scheduler, workers=workers, quiet=quiet)
+        record["fig7"] = {k: an[k] for k in ("fits", "curves", "static_start_agreement", "wall_time_s")}
+        lines += ["", "## Fig. 7: mass transfer against Re (a sweep on dask.distributed)", "",
+                  an["markdown"], "![fig7](fig7.png)"]
+    (out / "stage4b.json").write_text(json.dumps(record, indent=1, default=float))
     return "\n".join(lines) + "\n"

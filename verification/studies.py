@@ -69,17 +69,45 @@ def run_stage(stage: str, out: Path, quick: bool = True, quiet: bool = False,
     return text
 
 
-def reproduce(out: Path, preset: str = "quick", quiet: bool = False) -> str:
-    """Run every stage that exists (quick or full) and write ``out/report.md``."""
+def parse_only(only: str | None) -> tuple[list[str], set[str] | None]:
+    """``--only`` (comma-separated stages and the paper's figures) → (stages to run, figures of
+    stage 4b or None for all). :class:`~streamer.scene.SceneError` naming what is allowed."""
+    from streamer.scene import SceneError
+
+    stages = available_stages()
+    if only is None:
+        return stages, None
+    from .stage4b import FIGURES
+
+    items = [x.strip().lower() for x in only.split(",") if x.strip()]
+    allowed = stages + list(FIGURES)
+    bad = [x for x in items if x not in allowed]
+    if bad or not items:
+        raise SceneError(f"--only {only!r} is not allowed: expected a comma-separated list of "
+                         f"{', '.join(allowed)}")
+    figures = {x for x in items if x in FIGURES}
+    chosen = [st for st in stages if st in items or (st == "4b" and figures)]
+    return chosen, (figures if "4b" not in items and figures else None)
+
+
+def reproduce(out: Path, preset: str = "quick", quiet: bool = False, only: str | None = None,
+              scheduler: str | None = None, workers: int | None = None) -> str:
+    """Run every stage that exists (quick or full), or those ``only`` names (stages, or the
+    paper's figures fig2 … fig7), and write ``out/report.md``. ``scheduler`` / ``workers``: the
+    dask cluster of the Fig. 7 sweep (default a local one)."""
+    stages, figures = parse_only(only)  # refused before anything is written
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     quick = preset == "quick"
+    command = f"streamer reproduce --preset {preset}" + (f" --only {only}" if only else "")
     parts = [f"# streamer reproduction report (preset: {preset})\n",
-             "Made by `streamer reproduce --preset " + preset + "`. Every number below was "
-             "computed by this run.\n"]
-    for st in available_stages():
+             f"Made by `{command}`. Every number below was computed by this run.\n"]
+    for st in stages:
+        opts = {}
+        if st == "4b":
+            opts = {"figures": figures, "scheduler": scheduler, "workers": workers}
         parts.append(shift_headings(run_stage(st, out / "verification", quick=quick,
-                                              quiet=quiet, work_precision=True), top=2))
+                                              quiet=quiet, work_precision=True, **opts), top=2))
     text = "\n\n".join(parts)
     (out / "report.md").write_text(text)
     return text
