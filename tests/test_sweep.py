@@ -182,3 +182,11 @@ def test_a_killed_sweep_resumes_its_unfinished_case(tmp_path):
     assert rec["attempts"] == 2 and rec["runs"]["fsi"]["how"] == "resumed"
     table = (out / "sweep.csv").read_text().splitlines()
     assert len(table) == 2 and "youngs_modulus" in table[0] and ",done," in table[1]
+
+
+def test_the_shipped_example_sweep_is_valid():
+    from pathlib import Path
+
+    cases = load_sweep(Path(__file__).parents[1] / "lessons" / "scripts" / "static_re_sweep.toml")
+    assert len(cases) == 8 and len({c.key for c in cases}) == 8
+    assert all(c.scenes()["run"].physics.flow == "steady" for c in cases)
