@@ -2,9 +2,9 @@
 1000 Pa), and the enhancement — a sweep of the inlet velocity on dask.distributed.
 
 ``python -m verification.stage4b_fig7 [--preset quick|medium|full] [--scheduler ADDRESS]
-[--workers N] [--out DIR]`` (and ``streamer reproduce [--only fig7]``) runs the cases through
+[--workers N] [--out DIR] [--cache DIR]`` (and ``streamer reproduce [--only fig7]``) runs the cases through
 :func:`streamer.sweep.run_sweep` — each cached under a hash of its scenes in ``<out>/cases``, so a
-rerun skips what is done and a killed sweep resumes — then writes ``fig7.png``, ``fig7.json`` and
+rerun skips what is done and a killed sweep resumes; ``--cache`` puts them elsewhere) — then writes ``fig7.png``, ``fig7.json`` and
 ``fig7.md`` (our exponents and enhancements beside the paper's).
 
 The cases (u0 = 0.10 … 0.45 m/s, Re = 33 … 150, as the paper's Table 1):
@@ -201,9 +201,9 @@ def markdown(an: dict, preset: str, wall_s: float | None = None) -> str:
 
 
 def run(out: Path, preset: str = "quick", address: str | None = None, workers: int | None = None,
-        quiet: bool = True) -> dict:
-    """Run (or read back) the sweep into ``out/cases``; write fig7.png / fig7.json / fig7.md in
-    ``out``; return the analysis (with ``markdown``)."""
+        quiet: bool = True, cache: Path | None = None) -> dict:
+    """Run (or read back) the sweep into ``cache`` (default ``out/cases``); write fig7.png /
+    fig7.json / fig7.md in ``out``; return the analysis (with ``markdown``)."""
     import time
 
     from streamer.io import write_json
@@ -211,7 +211,7 @@ def run(out: Path, preset: str = "quick", address: str | None = None, workers: i
 
     out = Path(out)
     t0 = time.perf_counter()
-    records = run_sweep(cases(preset), out / "cases", address=address, workers=workers, quiet=quiet,
+    records = run_sweep(cases(preset), Path(cache) if cache else out / "cases", address=address, workers=workers, quiet=quiet,
                         desc="Fig. 7 sweep")
     wall = time.perf_counter() - t0
     an = analyse(records)
@@ -226,11 +226,12 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--preset", choices=tuple(PRESETS), default="quick")
     ap.add_argument("--out", default="results/verification/stage4b")
+    ap.add_argument("--cache", help="case cache folder (default OUT/cases)")
     ap.add_argument("--scheduler", metavar="ADDRESS")
     ap.add_argument("--workers", type=int)
     ap.add_argument("--quiet", action="store_true")
     a = ap.parse_args(argv)
-    an = run(Path(a.out), a.preset, a.scheduler, a.workers, a.quiet)
+    an = run(Path(a.out), a.preset, a.scheduler, a.workers, a.quiet, a.cache)
     print(an["markdown"])
     return 0
 
