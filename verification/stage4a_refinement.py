@@ -192,6 +192,17 @@ def markdown(res: dict) -> str:
     return "\n".join(lines)
 
 
+def through_finest(levels: list[dict], q: str, band: dict, ref: float) -> tuple[float, float] | None:
+    """(φ at the level ``ref``, its half-width ``|φ(ref) − φ(finest)| + band(finest) |φ(finest)|``)
+    for rows ``{"level": ..., q: ...}`` and the study's band of ``q`` (a :class:`MeshBand` dict);
+    ``None`` when no row is at ``ref`` (the module docstring)."""
+    at = [r for r in levels if math.isclose(r["level"], ref)]
+    if not at:
+        return None
+    finest = min(levels, key=lambda r: r["level"])
+    return at[0][q], abs(at[0][q] - finest[q]) + band["band"] * abs(finest[q])
+
+
 def quick_uncertainty(studies: dict[str, dict]) -> dict[str, Uncertainty]:
     """Frequency and amplitude at the quick settings with time and mesh components (module docstring)."""
     out = {}
@@ -201,14 +212,11 @@ def quick_uncertainty(studies: dict[str, dict]) -> dict[str, Uncertainty]:
             res = studies.get(kind)
             if not res or q not in res["bands"]:
                 continue
-            ref = QUICK_DT if kind == "dt" else QUICK_H
-            quick = [r for r in res["levels"] if math.isclose(r["level"], ref)]
-            if not quick:
-                continue
-            finest = min(res["levels"], key=lambda r: r["level"])
             b = res["bands"][q]
-            value = quick[0][q]
-            comps[comp] = abs(quick[0][q] - finest[q]) + b["band"] * abs(finest[q])
+            found = through_finest(res["levels"], q, b, QUICK_DT if kind == "dt" else QUICK_H)
+            if found is None:
+                continue
+            value, comps[comp] = found
             status.append(f"{comp}: {b['status']}")
         if value is not None:
             out[q] = Uncertainty(value, time=comps.get("time"), mesh=comps.get("mesh"), status="; ".join(status))
