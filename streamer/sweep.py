@@ -242,8 +242,8 @@ def run_sweep(cases: list[Case], cache, address: str | None = None, workers: int
     todo = []
     for c in cases:
         done = load_result(cache, c)
-        if done is not None:
-            records[c.key] = done
+        if done is not None:  # (computed maybe for another sweep: this one's label and meta)
+            records[c.key] = done | {"case": _case_dict(c)}
         else:
             todo.append(c)
     if todo:
@@ -261,7 +261,7 @@ def run_sweep(cases: list[Case], cache, address: str | None = None, workers: int
                 for fut in as_completed(futures):
                     c = futures[fut]
                     try:
-                        records[c.key] = fut.result()
+                        records[c.key] = fut.result() | {"case": _case_dict(c)}
                     except Exception as exc:  # the case failed after its retries; go on
                         log.warning("sweep case %s failed: %s", c.label or c.key, exc)
                         records[c.key] = {"case": _case_dict(c), "key": c.key,

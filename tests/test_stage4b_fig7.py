@@ -16,6 +16,12 @@ TINY = {"fsi": {"numerics.mesh.interface_size": 6e-5, "numerics.mesh.biofilm_siz
         "fsi_end": 0.007, "record_window": 0.006, "replay_end": 0.002}
 
 
+def _row(record):
+    from streamer.sweep import result_row
+
+    return result_row(record)
+
+
 def test_power_law_recovers_an_exact_exponent_over_the_interval():
     re = np.array([33.0, 50.0, 83.0, 100.0, 133.0, 150.0])
     sh = np.where(re >= 80, 3.0 * re**0.7, 5.0 * re**0.3)  # a different law below the interval
@@ -41,7 +47,13 @@ def test_fig7_pipeline_on_a_local_cluster(monkeypatch, tmp_path):
     monkeypatch.setitem(stage4b.PRESETS, "tiny", TINY)
     monkeypatch.setitem(stage4b_fig7.PRESETS, "tiny", {"streamer": "tiny", "static_u0": (0.3, 0.4),
                                                        "moving_u0": (0.4,)})
+    # stage 4b's own streamer run first (as `streamer verify 4b` does): the sweep reuses it
+    from streamer.sweep import run_case
+
+    shared = run_case(stage4b.streamer_case("tiny"), str(tmp_path / "cases"))
     an = stage4b_fig7.run(tmp_path, "tiny", workers=2)
+    reused = next(r for r in an["rows"] if r["key"] == shared["key"])
+    assert reused["label"] == "E=4000 u0=0.4" and reused["Sh_mean"] == _row(shared)["Sh_mean"]
     assert (tmp_path / "fig7.png").exists() and (tmp_path / "fig7.md").exists()
     saved = json.loads((tmp_path / "fig7.json").read_text())
     status = {r["label"]: r["status"] for r in saved["rows"]}
