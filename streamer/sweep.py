@@ -216,9 +216,11 @@ def _case_dict(case: Case) -> dict:
 def _local_cluster(workers: int):
     from distributed import LocalCluster
 
+    if not logging.getLogger().isEnabledFor(logging.INFO):  # the scheduler's chatter, unless --verbose
+        logging.getLogger("distributed").setLevel(logging.WARNING)
     single = {k: "1" for k in ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBLAS_NUM_THREADS")}
     return LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
-                        dashboard_address=None, silence_logs=logging.ERROR, env=single)
+                        dashboard_address=":0", silence_logs=logging.ERROR, env=single)
 
 
 def run_sweep(cases: list[Case], cache, address: str | None = None, workers: int | None = None,
