@@ -40,6 +40,7 @@ extra_javascript:
 
 exclude_docs: |
   scripts/
+  verification/generated/**/cases/
   verification/generated/**/*.md
   !verification/generated/*/report.md
   !verification/generated/full/*/report.md

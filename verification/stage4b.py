@@ -57,7 +57,10 @@ def streamer_runs(out: Path, preset: str, quiet: bool = True) -> dict:
     returns their folders and wall times."""
     from streamer.sweep import case_folder, run_case
 
+    from streamer.sweep import load_result
+
     case = streamer_case(preset)
+    cached = load_result(out / "cases", case) is not None
     rec = run_case(case, str(out / "cases"), quiet=quiet)
     if not rec.get("oscillating"):
         raise RuntimeError(f"stage 4b: the streamer's FSI run gave no cycle to replay: {rec.get('reason')}")
@@ -66,7 +69,8 @@ def streamer_runs(out: Path, preset: str, quiet: bool = True) -> dict:
     return {"fsi_dir": str(folder / "fsi"), "replay_dir": str(folder / "replay"),
             "fsi_wall_s": fsi["wall_time_s"], "replay_wall_s": rep["wall_time_s"],
             "fsi_unknowns": fsi["unknowns"], "transport_unknowns": rep["unknowns"],
-            "replay": rep["results"].get("replay"), "tip": fsi["results"].get("tip_uy")}
+            "replay": rep["results"].get("replay"), "tip": fsi["results"].get("tip_uy"),
+            "cached": cached, "case_folder": str(folder)}
 
 
 def _mms() -> tuple[list, float, float]:
@@ -122,7 +126,9 @@ def run(out: Path, quick: bool = True, quiet: bool = False, work_precision: bool
                   f"(displacement), {100 * defect.get('v', float('nan')):.1f} % (velocity). "
                   f"Transport replayed for {PRESETS[preset]['replay_end']} s ({cu} unknowns, "
                   f"{runs['replay_wall_s']:.0f} s). Tip: amplitude {1e6 * (tip['amplitude'] or float('nan')):.1f} µm at "
-                  f"{tip['frequency'] or float('nan'):.1f} Hz ({'periodic' if tip['periodic'] else 'not periodic yet'}).", "",
+                  f"{tip['frequency'] or float('nan'):.1f} Hz ({'periodic' if tip['periodic'] else 'not periodic yet'})."
+                  + (" (Both runs read back from the case cache, where an earlier run of this command "
+                     "left them; the wall times are theirs.)" if runs["cached"] else ""), "",
                   paper_table(nb), ""]
         lines += [f"![{p.stem}]({p.name})" for p in figs if p.stem in wanted]
     if "fig7" in wanted:

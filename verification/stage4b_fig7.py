@@ -146,6 +146,24 @@ def figure(an: dict, path: Path) -> Path:
             for re in cv.get("not_oscillating", []):
                 b.plot([re], [0.0], mk, color=col, mfc="none")
     a.axvspan(*RE_FIT, color="0.9", zorder=0, label="paper's fit interval")
+    st = c.get("static", {})
+    if st.get("Re"):  # the paper's static slope, through our static value nearest Re = 133
+        from .paper_values import STATIC_RE_EXPONENT
+
+        i = int(np.argmin(np.abs(np.asarray(st["Re"]) - 133.0)))
+        re = np.array([min(st["Re"]), max(st["Re"])])
+        a.loglog(re, st["Sh"][i] * (re / st["Re"][i]) ** STATIC_RE_EXPONENT, "--", color="0.5",
+                 label=f"paper's static slope, Re^{STATIC_RE_EXPONENT}")
+    from matplotlib.ticker import NullFormatter, ScalarFormatter
+
+    for axis in (a.xaxis, a.yaxis):
+        axis.set_major_formatter(ScalarFormatter())
+        axis.set_minor_formatter(NullFormatter())
+    a.set_xticks([40, 60, 80, 100, 150])
+    shown = [v for cv in c.values() for v in cv.get("Sh", []) if v and np.isfinite(v)]
+    if shown:
+        lo, hi = 0.9 * min(shown), 1.1 * max(shown)
+        a.set_yticks([v for v in (5, 10, 15, 20, 25, 30, 40, 50, 60, 80, 100, 150) if lo <= v <= hi])
     a.set_xlabel("Re = u0 d / ν")
     a.set_ylabel("Sh̄_t")
     a.set_title("(a) mass transfer against Re")
@@ -153,7 +171,8 @@ def figure(an: dict, path: Path) -> Path:
     b.axhline(0, color="0.6", lw=0.8)
     b.set_xlabel("Re")
     b.set_ylabel("Sh̄_t / Sh̄₀ − 1  [%]")
-    b.set_title("(b) enhancement by the motion (hollow: no sustained flapping)")
+    b.set_title("(b) enhancement by the motion")
+    b.plot([], [], "o", color="0.4", mfc="none", label="hollow: no sustained flapping")
     b.legend(fontsize=8)
     fig.tight_layout()
     save(fig, path)
@@ -195,8 +214,10 @@ def markdown(an: dict, preset: str, wall_s: float | None = None) -> str:
     if agree is not None:
         lines += ["", f"Each moving run's own static start agrees with the static case of its velocity "
                       f"to {agree:.1e} (relative): they are one computation."]
-    if wall_s is not None:
-        lines += ["", f"Sweep wall time (cases not cached): {wall_s:.0f} s."]
+    compute = sum(r.get("wall_time_s") or 0.0 for r in an["rows"])
+    lines += ["", f"Compute time of the cases, as recorded when each ran: {compute:.0f} s (sum over "
+                  "the cases; a sweep on several workers takes less wall time)"
+              + (f"; this sweep took {wall_s:.0f} s, reading finished cases back from the cache." if wall_s is not None else ".")]
     return "\n".join(lines) + "\n"
 
 
