@@ -36,6 +36,10 @@ U0_ALL = (0.10, 0.15, 0.20, 0.25, 0.30, 0.35, 0.40, 0.45)
 YOUNGS = (4000.0, 1000.0)
 #: the paper's fit interval for the moving exponents
 RE_FIT = (80.0, 150.0)
+#: Assumption: a tail whose tip swings by less than this fraction of the head diameter over the
+#: recorded period is still (its seed decayed, or has not grown yet): its replay is, in effect,
+#: the static streamer's answer. Such a case is "done, tail still" and plotted hollow
+FLAPPING_MIN = 1e-3
 
 #: per preset: the meshes and times of stage 4b's preset, the velocities of the static and the
 #: moving cases
@@ -96,7 +100,13 @@ def analyse(records: list[dict]) -> dict:
     """Curves, exponents and enhancements from the sweep's records."""
     from streamer.sweep import result_row
 
+    from streamer.scene import load_scene
+
+    d = load_scene("standard").geometry.head_diameter  # (the cases vary u0 and E only)
     rows = [result_row(r) | {"u0": r["case"]["meta"]["u0"], "E": r["case"]["meta"]["E"]} for r in records]
+    for r in rows:
+        if r["kind"] == "moving" and r["status"] == "done" and (r.get("tip_amplitude_m") or 0.0) < FLAPPING_MIN * d:
+            r["status"] = "done, tail still"
     static = sorted((r for r in rows if r["kind"] == "static" and r["status"] == "done"), key=lambda r: r["Re"])
     st_sh = {round(r["u0"], 6): r["Sh_mean_0"] for r in static}
     curves = {"static": {"Re": [r["Re"] for r in static], "Sh": [r["Sh_mean_0"] for r in static]}}
@@ -105,7 +115,7 @@ def analyse(records: list[dict]) -> dict:
     consistency = []
     for E in YOUNGS:
         mv = sorted((r for r in rows if r["kind"] == "moving" and r["E"] == E), key=lambda r: r["u0"])
-        done = [r for r in mv if r["status"] == "done"]
+        done = [r for r in mv if r["status"] in ("done", "done, tail still")]
         curves[f"E{E:g}"] = {"Re": [r["Re"] for r in done], "Sh": [r["Sh_mean"] for r in done],
                              "enhancement": [r["enhancement"] for r in done],
                              "Sh_tail": [r["Sh_tail"] for r in done],
@@ -113,6 +123,7 @@ def analyse(records: list[dict]) -> dict:
                              "tip_amplitude_m": [r["tip_amplitude_m"] for r in done],
                              "tip_frequency_Hz": [r["tip_frequency_Hz"] for r in done],
                              "not_oscillating": [r["Re"] for r in mv if r["status"] == "no sustained oscillation"],
+                             "at_rest": [r["Re"] for r in done if r["status"] == "done, tail still"],
                              "failed": [r["label"] for r in mv if r["status"] == "failed"]}
         fits[f"E{E:g}"] = power_law(curves[f"E{E:g}"]["Re"], curves[f"E{E:g}"]["Sh"], RE_FIT)
         for r in done:  # the moving run's own static start against the static case's
@@ -145,6 +156,9 @@ def figure(an: dict, path: Path) -> Path:
             b.plot(cv["Re"], 100 * np.asarray(cv["enhancement"], float), mk + "-", color=col, label=name)
             for re in cv.get("not_oscillating", []):
                 b.plot([re], [0.0], mk, color=col, mfc="none")
+            for re, en in zip(cv["Re"], cv["enhancement"]):
+                if re in cv.get("at_rest", []):
+                    b.plot([re], [100 * en], mk, color="w", mec=col, ms=8)
     a.axvspan(*RE_FIT, color="0.9", zorder=0, label="paper's fit interval")
     st = c.get("static", {})
     if st.get("Re"):  # the paper's static slope, through our static value nearest Re = 133
@@ -172,7 +186,7 @@ def figure(an: dict, path: Path) -> Path:
     b.set_xlabel("Re")
     b.set_ylabel("Sh̄_t / Sh̄₀ − 1  [%]")
     b.set_title("(b) enhancement by the motion")
-    b.plot([], [], "o", color="0.4", mfc="none", label="hollow: no sustained flapping")
+    b.plot([], [], "o", color="0.4", mfc="none", label=f"hollow: no sustained flapping (tip < {FLAPPING_MIN:g} d)")
     b.legend(fontsize=8)
     fig.tight_layout()
     save(fig, path)
