@@ -126,3 +126,19 @@ def test_two_levels_are_tabled_without_a_gci(tmp_path):
     assert "No GCI: fewer than three levels." in text and text.count("| 0.000") == 2
     assert json.loads((out / "stage4b_dt.json").read_text())["bands"] == {}
     assert (out / "stage4b_dt.png").stat().st_size > 0
+
+
+def test_the_fsi_run_of_a_level_is_read_from_its_replay_source(tmp_path):
+    """Wall time (a resumed run counted whole), end time and command of the recording FSI run."""
+    a, _, _ = _level(tmp_path / "a", 14)
+    fsi = tmp_path / "a" / "no-fsi-here"  # the source the synthetic replay names
+    fsi.mkdir()
+    # 0.2 s in 4 steps, then resumed (the wall clock restarts) for 2 more: 1 + 4*2 + 3 + 2*1.5 s
+    t = [0.0, 0.05, 0.1, 0.15, 0.2, 0.25, 0.3]
+    wall = [1.0, 3.0, 5.0, 7.0, 9.0, 3.0, 4.5]
+    (fsi / "series.csv").write_text("t,wall_s\n" + "".join(f"{x},{w}\n" for x, w in zip(t, wall)))
+    (fsi / "summary.json").write_text(json.dumps({"results": {"command": "streamer run standard --resume x"}}))
+    row = ref.analyse_level(a)
+    assert row["fsi"]["wall_s"] == 9.0 + 3.0 + 1.5 and row["fsi"]["t_end"] == 0.3 and row["fsi"]["steps"] == 6
+    text = ref.markdown({"levels": [row], "bands": {}, "working_uncertainty": {}, "formal_order": 2.0})
+    assert "| 0.3 | 14 | " in text and "FSI: `streamer run standard --resume x`" in text

@@ -164,20 +164,21 @@ def markdown(res: dict, command: str = "") -> str:
              "for the run's time; Sh̄ and Sh̄_tail averaged over the last tip period; enhancements "
              "in percentage points of the static values; periodicity defect of the recording: "
              "largest |x(t) − x(t − T)| / largest |x| for the displacement u and the velocity v; wall "
-             "times on a shared 2-core machine)", "",
+             "times on a shared 2-core machine; FSI end: where the recording ends)", "",
              "| Δt [s] | replay Δt [µs] (phases) | T [ms] | defect u / v | tip f [Hz] | tip A [µm] | "
-             "Sh̄ | Sh̄_tail | ΔSh̄ [pp] | ΔSh̄_tail [pp] | FSI wall [s] | replay wall [s] |",
-             "|---|---|---|---|---|---|---|---|---|---|---|---|"]
+             "Sh̄ | Sh̄_tail | ΔSh̄ [pp] | ΔSh̄_tail [pp] | FSI end [s] | FSI wall [s] | replay wall [s] |",
+             "|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for r in rows:
         d = r["defect"]
         defect = (f"{_g(d.get('u'), '.2g', 100)} % / {_g(d.get('v'), '.2g', 100)} %"
                   if d.get("u") is not None else "—")
         rdt = (f"{_g(r['replay_dt'], '.4g', 1e6)} ({r['phases']})" if r["replay_dt"] else "—")
         fsi_wall = _g(r["fsi"]["wall_s"], ".0f") if r["fsi"] else "—"
+        fsi_end = _g(r["fsi"]["t_end"], ".4g") if r["fsi"] else "—"
         lines.append(f"| {r['level']:g} | {rdt} | {_g(r['period_s'], '.4g', 1e3)} | {defect} | "
                      f"{_g(r['tip_frequency'], '.5g')} | {_g(r['tip_amplitude'], '.4g', 1e6)} | "
                      f"{_g(r['Sh_mean'], '.5g')} | {_g(r['Sh_tail'], '.5g')} | {_g(r['enh_mean'], '.3f')} | "
-                     f"{_g(r['enh_tail'], '.3f')} | {fsi_wall} | {_g(r['wall_s'], '.0f')} |")
+                     f"{_g(r['enh_tail'], '.3f')} | {fsi_end} | {fsi_wall} | {_g(r['wall_s'], '.0f')} |")
     s0 = sorted({round(r["Sh_mean_0"], 6) for r in rows})
     t0 = sorted({round(r["Sh_tail_0"], 6) for r in rows})
     lines += ["", f"Static values (t = 0 of each replay, no Δt in them): Sh̄₀ = "
