@@ -238,7 +238,7 @@ def figure(res: dict, path: Path) -> Path:
         elif b:
             ax.plot([], [], " ", label=b["status"])
         ax.set_xscale("log")
-        ax.set_xticks(1e3 * dt, [f"{1e3 * v:g}" for v in dt])
+        ax.set_xticks(1e3 * dt, [f"{1e3 * v:.3g}" for v in dt])
         ax.minorticks_off()
         ax.set_xlabel("Δt [ms]")
         ax.set_title(label + (f" [{unit}]" if unit else ""), fontsize=10)
