@@ -193,6 +193,8 @@ def make_cycle(t: np.ndarray, X: np.ndarray, model, definition: dict) -> Cycle:
     if len(t) < 8:
         raise ValueError(f"only {len(t)} states recorded; a cycle needs a window of at least two periods")
     dts = np.diff(t)
+    if len(dts) > 1 and dts[-1] < dts[-2] * (1 - 1e-9):  # the run's last step, cut to its end time
+        t, X, dts = t[:-1], X[:-1], dts[:-1]
     if np.ptp(dts) > 1e-9 * dts.max():
         raise ValueError("the recorded window has variable time steps (retried steps); the cycle "
                          "is resampled only from constant-Δt records")

@@ -97,3 +97,34 @@ def test_a_resumed_recording_keeps_the_window_before_the_resume(recording, tmp_p
     assert resumed.phases == straight.phases and resumed.t0 == pytest.approx(straight.t0, abs=1e-12)
     scale = np.abs(straight.states).max()
     assert np.abs(resumed.states - straight.states).max() <= 1e-8 * scale
+
+
+class _TipOnly:
+    """A stand-in model for make_cycle: the state is (tip vy, u) and nothing else."""
+
+    tip_dof = 0
+
+    class problem:
+        @staticmethod
+        def index(component, dofs):
+            return np.asarray(dofs)
+
+        @staticmethod
+        def split(x):
+            return {"u": x[1:2], "v": x[0:1]}
+
+
+def test_a_last_step_cut_to_the_end_time_is_left_out_of_the_cycle():
+    """A run whose end is not a whole number of steps shortens its last step: the recording
+    drops that state instead of refusing the window as if steps had been retried."""
+    from streamer.replay import make_cycle
+
+    dt, f = 1e-4, 200.0
+    t = dt * np.append(np.arange(251.0), 250.5)  # the last step is half a step
+    X = np.column_stack([np.sin(2 * np.pi * f * t), np.cos(2 * np.pi * f * t)])
+    cyc = make_cycle(t, X, _TipOnly(), {})
+    assert cyc.period == pytest.approx(1 / f, rel=1e-3) and cyc.phases == 50
+    with pytest.raises(ValueError, match="variable time steps"):  # a retried step inside is refused
+        t2 = t[:-1].copy()
+        t2[100:] += 0.5 * dt
+        make_cycle(np.insert(t2, 100, t2[99] + 0.5 * dt)[:-1], X[:-1], _TipOnly(), {})
