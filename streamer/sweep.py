@@ -158,12 +158,6 @@ def _ensure_run(scene: Scene, folder: Path, quiet: bool = True) -> tuple[dict, d
     return json.loads((folder / "summary.json").read_text()), how
 
 
-def _write_json(path: Path, data: dict) -> None:
-    from .io import write_json
-
-    write_json(path, data)
-
-
 def run_case(case: Case, cache: str, quiet: bool = True) -> dict:
     """Run one case into its cache folder (on a worker, or here) and return its record:
     the case, its key, per run the summary's ``results`` and groups and how it ran, the
@@ -172,9 +166,11 @@ def run_case(case: Case, cache: str, quiet: bool = True) -> dict:
     done = load_result(cache, case)
     if done is not None:
         return done
+    from .io import write_json
+
     folder = case_folder(cache, case)
     folder.mkdir(parents=True, exist_ok=True)
-    _write_json(folder / "case.json", {"case": _case_dict(case), "definition": case.definition()})
+    write_json(folder / "case.json", {"case": _case_dict(case), "definition": case.definition()})
     with open(folder / ATTEMPTS_FILE, "a") as fh:
         fh.write(json.dumps({"pid": os.getpid(), "host": socket.gethostname(),
                              "started": time.time()}) + "\n")
@@ -203,7 +199,7 @@ def run_case(case: Case, cache: str, quiet: bool = True) -> dict:
             keep("replay", *_ensure_run(scenes["replay"], folder / "replay", quiet))
     record["attempts"] = len((folder / ATTEMPTS_FILE).read_text().splitlines())
     record["case_wall_time_s"] = time.perf_counter() - t0
-    _write_json(folder / RESULT_FILE, record)
+    write_json(folder / RESULT_FILE, record)
     return record
 
 
