@@ -54,13 +54,25 @@ PARDISO_IPARM = {1: 1, 2: 2, 8: 10, 10: 13, 11: 1, 13: 2}
 RESIDUAL_CHECK = 1e-8
 
 
-class _PardisoFactor:
-    """One Pardiso factorisation; checks every solve's residual and falls back to SuperLU.
+def _same_pattern(A: sp.csr_matrix, B: sp.csr_matrix | None) -> bool:
+    """True when the CSR matrices ``A`` and ``B`` have one sparsity pattern (shape, indptr, indices)."""
+    return (B is not None and A.shape == B.shape and A.nnz == B.nnz
+            and np.array_equal(A.indptr, B.indptr) and np.array_equal(A.indices, B.indices))
 
-    Frees MKL's memory when garbage-collected.
+
+class _PardisoFactor:
+    """Pardiso factorisations of matrices that share a sparsity pattern; residual-checked solves.
+
+    :meth:`factorize` runs MKL's analysis (ordering, symbolic factorisation, scaling and matching)
+    only when the pattern is new (phase 12), and otherwise the numerical factorisation alone
+    (phase 22): 0.11–0.14 s instead of 0.65 s for the standard streamer's 34k-unknown FSI
+    Jacobian (``verification/bench_linear.py``). A solve is phase 33 on the current factors and
+    its residual is checked. If a reused analysis gives an inaccurate solve, the matrix is
+    analysed afresh and solved again; if that fails too, SuperLU solves it. Frees MKL's memory
+    when garbage-collected.
     """
 
-    def __init__(self, A: sp.csr_matrix, refinement: int | None = None):
+    def __init__(self, refinement: int | None = None, check: float | None = None):
         import os
 
         import pypardiso
@@ -71,29 +83,67 @@ class _PardisoFactor:
         self._ps.set_matrix_type(11)  # real nonsymmetric
         for k, v in PARDISO_IPARM.items():
             self._ps.set_iparm(k, v)
-        if refinement is not None:  # at most this many refinement steps per solve
-            self._ps.set_iparm(8, int(refinement))
-        self._A = A
+        self._refinement = PARDISO_IPARM[8] if refinement is None else int(refinement)
+        self._ps.set_iparm(8, self._refinement)
+        self._A: sp.csr_matrix | None = None         # the matrix of the current factors
+        self._analysed: sp.csr_matrix | None = None  # the matrix the analysis was made for
         self._fallback = None
-        self._ps.factorize(A)
+        self._check = RESIDUAL_CHECK if check is None else float(check)
+        self.generation = 0
+        self.counts = {"analyses": 0, "factorizations": 0, "reanalyses": 0, "superlu": 0}
 
-    def __call__(self, b: np.ndarray) -> np.ndarray:
+    def _phase(self, phase: int, A: sp.csr_matrix, b: np.ndarray) -> np.ndarray:
+        self._ps.set_phase(phase)
+        self._ps.set_iparm(12, 0)  # CSR input: solve A x = b
+        return self._ps._call_pardiso(A, b)
+
+    def factorize(self, A: sp.csr_matrix) -> None:
+        """Factorise ``A`` (CSR, sorted indices), reusing the analysis when its pattern is known."""
+        if A.shape[0] != A.shape[1] or not np.diff(A.indptr).all():
+            raise ValueError(f"matrix of shape {A.shape} is not square or has an empty row")
+        zero = np.zeros((A.shape[0], 1))
+        if _same_pattern(A, self._analysed):
+            self._phase(22, A, zero)
+        else:
+            self._phase(12, A, zero)
+            self._analysed = A
+            self.counts["analyses"] += 1
+        self.counts["factorizations"] += 1
+        self._A, self._fallback = A, None
+        self.generation += 1
+
+    def _accurate(self, x: np.ndarray, b: np.ndarray, nb: float) -> bool:
+        return bool(np.linalg.norm(self._A @ x - b) <= self._check * nb)
+
+    def solve(self, b: np.ndarray) -> np.ndarray:
         b = np.ascontiguousarray(b, dtype=float)
-        if self._fallback is None:
-            x = self._ps.solve(self._A, b)
-            nb = np.linalg.norm(b)
-            if nb == 0 or np.linalg.norm(self._A @ x - b) <= RESIDUAL_CHECK * nb:
+        if self._fallback is not None:
+            return self._fallback.solve(b)
+        x = self._phase(33, self._A, b)
+        nb = float(np.linalg.norm(b))
+        if nb == 0 or self._accurate(x, b, nb):
+            return x
+        if self._refinement < PARDISO_IPARM[8]:
+            # fewer refinement steps than the default were asked for: allow them for this solve
+            self._ps.set_iparm(8, PARDISO_IPARM[8])
+            x = self._phase(33, self._A, b)
+            self._ps.set_iparm(8, self._refinement)
+            if self._accurate(x, b, nb):
+                log.debug("Pardiso: refinement raised to %d steps", PARDISO_IPARM[8])
                 return x
-            if self._ps.get_iparm(8) < PARDISO_IPARM[8]:
-                # fewer refinement steps than the default were asked for: restore them first
-                self._ps.set_iparm(8, PARDISO_IPARM[8])
-                x = self._ps.solve(self._A, b)
-                if np.linalg.norm(self._A @ x - b) <= RESIDUAL_CHECK * nb:
-                    log.debug("Pardiso: refinement restored to %d steps", PARDISO_IPARM[8])
-                    return x
-            log.warning("Pardiso solve inaccurate (relative residual %.1e); using SuperLU",
-                        np.linalg.norm(self._A @ x - b) / nb)
-            self._fallback = spla.splu(sp.csc_matrix(self._A))
+        if self._analysed is not self._A:
+            # the analysis (scaling, matching, pivot order) was made for other values: redo it
+            self._phase(12, self._A, np.zeros((b.size, 1)))
+            self._analysed = self._A
+            self.counts["reanalyses"] += 1
+            x = self._phase(33, self._A, b)
+            if self._accurate(x, b, nb):
+                log.debug("Pardiso: solve accurate after a fresh analysis")
+                return x
+        log.warning("Pardiso solve inaccurate (relative residual %.1e); using SuperLU",
+                    np.linalg.norm(self._A @ x - b) / nb)
+        self.counts["superlu"] += 1
+        self._fallback = spla.splu(sp.csc_matrix(self._A))
         return self._fallback.solve(b)
 
     def __del__(self):  # pragma: no cover - timing of GC
@@ -101,6 +151,59 @@ class _PardisoFactor:
             self._ps.free_memory(everything=True)
         except Exception:
             pass
+
+
+class Factorizer:
+    """Factorises a sequence of matrices (Newton's Jacobians), keeping what their common sparsity
+    pattern allows: with Pardiso the analysis is made once per pattern (:class:`_PardisoFactor`);
+    SuperLU has no such reuse and factorises afresh.
+
+    ``check``: the largest relative residual ‖A x − b‖ / ‖b‖ a Pardiso solve may leave before
+    it is refined further, re-analysed or handed to SuperLU (default :data:`RESIDUAL_CHECK`).
+
+    ``factorizer(A)`` returns ``solve(b) -> x`` for ``A``. Pardiso keeps one set of factors, so a
+    ``solve`` returned before the latest ``factorizer(A)`` is out of date: it raises
+    :class:`RuntimeError` rather than solve with another matrix. Whoever needs several
+    factorisations alive at once (one per phase of a replayed cycle, say) keeps one
+    ``Factorizer`` for each.
+    """
+
+    def __init__(self, solver: str = "auto", refinement: int | None = None,
+                 check: float | None = None):
+        resolve(solver)  # an unknown name is an error here, not at the first matrix
+        if check is not None and not 0 < check < 1:
+            raise ValueError(f"Factorizer: check = {check!r} must lie in (0, 1)")
+        self.solver, self.refinement, self.check = solver, refinement, check
+        self._pardiso: _PardisoFactor | None = None
+
+    @property
+    def counts(self) -> dict:
+        """Pardiso's analyses, factorisations, re-analyses and SuperLU fallbacks so far."""
+        return dict(self._pardiso.counts) if self._pardiso is not None else {}
+
+    def __call__(self, A: sp.spmatrix) -> Callable[[np.ndarray], np.ndarray]:
+        backend = resolve(self.solver)
+        if self.solver == "auto" and A.shape[0] < SMALL_SYSTEM:
+            backend = "scipy"
+        if backend == "scipy":
+            lu = spla.splu(sp.csc_matrix(A))
+            return lambda b: lu.solve(np.asarray(b, dtype=float))
+        A = sp.csr_matrix(A, dtype=float)
+        A.sort_indices()
+        if self._pardiso is None:
+            self._pardiso = _PardisoFactor(self.refinement, self.check)
+        pf = self._pardiso
+        pf.factorize(A)
+        generation = pf.generation
+
+        def solve(b: np.ndarray) -> np.ndarray:
+            if pf.generation != generation:
+                raise RuntimeError("this factorisation was replaced by a newer one of the same "
+                                   "Factorizer; keep one Factorizer per live factorisation")
+            return pf.solve(b)
+
+        solve.factor = pf  # for tests and diagnostics
+        return solve
 
 
 def factorize(A: sp.spmatrix, solver: str = "auto", refinement: int | None = None
@@ -112,15 +215,10 @@ def factorize(A: sp.spmatrix, solver: str = "auto", refinement: int | None = Non
     ``refinement``: Pardiso's maximum number of iterative-refinement steps per solve (default
     :data:`PARDISO_IPARM`'s 10). Each solve's residual is checked either way, so a smaller value
     only trades back-solve time (FSI chord steps: 18 ms instead of 50–150 ms at 22k unknowns)
-    against an occasional SuperLU fallback.
+    against an occasional second solve. A sequence of matrices with one pattern (Newton's
+    Jacobians) is factorised faster by one :class:`Factorizer`, which reuses Pardiso's analysis.
     """
-    backend = resolve(solver)
-    if solver == "auto" and A.shape[0] < SMALL_SYSTEM:
-        backend = "scipy"
-    if backend == "pardiso":
-        return _PardisoFactor(sp.csr_matrix(A), refinement)
-    lu = spla.splu(sp.csc_matrix(A))
-    return lambda b: lu.solve(np.asarray(b, dtype=float))
+    return Factorizer(solver, refinement)(A)
 
 
 def solve(A: sp.spmatrix, b: np.ndarray, solver: str = "auto") -> np.ndarray:

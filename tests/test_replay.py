@@ -8,6 +8,7 @@ import pytest
 
 from streamer.cli import main
 from streamer.replay import load_cycle
+from streamer.scene import load_scene
 
 FSI = ["numerics.mesh.interface_size=6e-5", "numerics.mesh.biofilm_size=6e-5",
        "numerics.mesh.wake_size=1.2e-4", "numerics.mesh.far_size=3e-4", "numerics.time.dt=2e-4",
@@ -94,9 +95,15 @@ def test_a_resumed_recording_keeps_the_window_before_the_resume(recording, tmp_p
     assert main(["run", "standard", "--resume", str(out), "--set", "numerics.time.end=0.009"]
                 + common) == 0
     straight, resumed = load_cycle(recording), load_cycle(out)
-    assert resumed.phases == straight.phases and resumed.t0 == pytest.approx(straight.t0, abs=1e-12)
+    # the resumed run's Newton starts without the straight run's factorisation: both runs are
+    # converged to the FSI Newton tolerance (relative), not to round-off. So the states agree to
+    # that tolerance, and the period's start, the tip velocity's zero crossing, to about
+    # tol / ω < tol · T
+    tol = load_scene("standard").numerics.newton_tol
+    assert resumed.phases == straight.phases
+    assert resumed.t0 == pytest.approx(straight.t0, abs=tol * straight.period)
     scale = np.abs(straight.states).max()
-    assert np.abs(resumed.states - straight.states).max() <= 1e-8 * scale
+    assert np.abs(resumed.states - straight.states).max() <= tol * scale
 
 
 class _TipOnly:

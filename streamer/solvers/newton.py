@@ -131,6 +131,13 @@ class NewtonSolver:
     step after a time step — pays a factorisation every few steps, not one per iteration.
     ``refresh()`` forgets the factorisation (after Δt changes, for example).
 
+    ``linear_rtol``: the relative residual ‖J δ + R‖ / ‖R‖ each linear solve must reach (an
+    inexact-Newton forcing term η; Pardiso's solve without refinement steps, ``refinement=0``,
+    reaches 3e-7–3e-6 on the FSI Jacobians). The iteration then contracts by max(η, ρ), and
+    the contraction ρ of a chord step is 1e-3–0.5, so η = 1e-5 changes neither the iteration
+    count nor the converged state beyond ``tol``. A solve that misses η is refined, re-analysed
+    or redone with SuperLU (:class:`~streamer.linalg.Factorizer`).
+
     ``line_search = k``: backtracking — a step that does not lower the residual's max norm is
     halved up to k times (the steady Navier–Stokes solves from a Stokes start need it).
 
@@ -141,8 +148,9 @@ class NewtonSolver:
 
     def __init__(self, solver: str = "auto", *, tol: float = 1e-8, maxit: int = 12,
                  reuse: bool = True, reuse_ratio: float = 0.1, max_age: int = 200,
-                 divergence: float = 1e6, refinement: int | None = 1, stall_tol: float = 1e-7,
-                 policy: str = "cost", line_search: int = 0, reuse_below: float = np.inf):
+                 divergence: float = 1e6, refinement: int | None = 0, stall_tol: float = 1e-7,
+                 policy: str = "cost", line_search: int = 0, reuse_below: float = np.inf,
+                 linear_rtol: float = 1e-5):
         if policy not in ("cost", "ratio"):
             raise ValueError(f"NewtonSolver: policy = {policy!r} is not allowed: 'cost' or 'ratio'")
         self.solver, self.tol, self.maxit, self.refinement = solver, tol, maxit, refinement
@@ -150,6 +158,8 @@ class NewtonSolver:
         self.line_search, self.reuse_below = int(line_search), reuse_below
         self.reuse, self.reuse_ratio, self.max_age, self.divergence = reuse, reuse_ratio, max_age, divergence
         self._solve = None
+        #: one factorisation alive at a time: Pardiso's analysis is reused while the pattern holds
+        self._factorizer = linalg.Factorizer(solver, refinement, linear_rtol)
         self._age = 0
         self._t_chord: float | None = None  # residual + back-solve [s]
         self._t_fresh: float | None = None  # residual + Jacobian + factorisation [s]
@@ -191,7 +201,7 @@ class NewtonSolver:
             t_fac = 0.0
             if J is not None:
                 t0 = time.perf_counter()
-                self._solve = linalg.factorize(J, self.solver, self.refinement)
+                self._solve = self._factorizer(J)
                 t_fac = time.perf_counter() - t0
                 self.stats["factorization_s"] += t_fac
                 self.stats["factorizations"] += 1
