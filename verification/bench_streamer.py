@@ -1,0 +1,97 @@
+"""Benchmark: the standard streamer end to end — FSI with a recording, then one simulated second of
+transport replayed from the static state — at a stage-4b preset's resolution (JSON).
+
+    python -m verification.bench_streamer [--preset full|quick] [--cache DIR] [--out DIR]
+
+The case is stage 4b's own (``verification.stage4b.streamer_case``) and lives in ``--cache``
+(default ``<out>/cases``), so a killed benchmark resumes from its checkpoints and a finished one is
+read back. Writes ``bench_streamer_<preset>.json`` into ``--out`` (default ``results/bench``):
+unknowns, steps, the wall time of the FSI and of the replay and their minutes per simulated
+second, this process's peak resident memory (when it computed the case), the attempts the case took, the machine's load, and
+Sh̄₀, Sh̄ (last periods' mean) and the enhancement. Timings are measurements of this machine, not
+assertions; a resumed case's wall times are those of its runs' last attempts, as their summaries
+record them.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import resource
+import time
+from pathlib import Path
+
+from streamer.io import write_json
+
+from .stage4b import PRESETS, streamer_case
+
+
+def _minutes_per_simulated_second(summary: dict, simulated: float) -> float | None:
+    wall = summary.get("wall_time_s")
+    return wall / simulated / 60.0 if wall and simulated > 0 else None
+
+
+def run(preset: str = "full", cache: Path | None = None, out: Path = Path("results/bench"),
+        quiet: bool = False) -> dict:
+    from streamer.sweep import case_folder, load_result, run_case
+
+    out = Path(out)
+    cache = Path(cache) if cache is not None else out / "cases"
+    case = streamer_case(preset)
+    read_back = load_result(cache, case) is not None
+    t0 = time.perf_counter()
+    record = run_case(case, str(cache), quiet=quiet)
+    wall_here = time.perf_counter() - t0
+    runs = record.get("runs", {})
+    fsi, rep = runs.get("fsi", {}), runs.get("replay", {})
+    p = PRESETS[preset]
+    res = rep.get("results", {})
+    sh = res.get("Sh_mean", {}) if isinstance(res.get("Sh_mean"), dict) else {}
+    fsi_wall, rep_wall = fsi.get("wall_time_s"), rep.get("wall_time_s")
+    data = {
+        "preset": preset, "case_folder": str(case_folder(cache, case)),
+        "fsi_end_s": p["fsi_end"], "record_window_s": p["record_window"], "replay_end_s": p["replay_end"],
+        "unknowns": rep.get("unknowns") or fsi.get("unknowns"),
+        "steps": {"fsi": fsi.get("results", {}).get("time_steps"), "replay": res.get("time_steps")},
+        "wall_s": {"fsi": fsi_wall, "replay": rep_wall,
+                   "total": (fsi_wall or 0.0) + (rep_wall or 0.0),
+                   "this_process": wall_here},
+        "minutes_per_simulated_second": {
+            "fsi": _minutes_per_simulated_second(fsi, p["fsi_end"]),
+            "replay": _minutes_per_simulated_second(rep, p["replay_end"])},
+        "how": {"fsi": fsi.get("how"), "replay": rep.get("how")},
+        "attempts": record.get("attempts"), "oscillating": record.get("oscillating"),
+        "Sh_mean_0": res.get("Sh_mean_0"), "Sh_mean": sh.get("mean"),
+        "Sh_enhancement": sh.get("enhancement"),
+        "Sh_tail_enhancement": (res.get("Sh_tail") or {}).get("enhancement"),
+        "tip_uy": fsi.get("results", {}).get("tip_uy"),
+        # (None when the finished case was only read back: this process computed nothing)
+        "read_back": read_back,
+        "peak_rss_mib_this_process": (None if read_back else
+                                      resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0),
+        "machine": {"cpus": os.cpu_count(), "python": platform.python_version(),
+                    "load_average_1min": os.getloadavg()[0],
+                    "threads": {k: os.environ.get(k) for k in ("OMP_NUM_THREADS", "MKL_NUM_THREADS")}},
+    }
+    out.mkdir(parents=True, exist_ok=True)
+    write_json(out / f"bench_streamer_{preset}.json", data)
+    return data
+
+
+def main(argv=None) -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--preset", choices=tuple(PRESETS), default="full")
+    ap.add_argument("--cache", default=None, help="case cache (default <out>/cases)")
+    ap.add_argument("--out", default="results/bench")
+    ap.add_argument("--quiet", action="store_true")
+    a = ap.parse_args(argv)
+    d = run(a.preset, a.cache, Path(a.out), a.quiet)
+    print(f"standard ({a.preset}): FSI {d['wall_s']['fsi']} s, replay {d['wall_s']['replay']} s, "
+          f"peak memory {d['peak_rss_mib_this_process']} MiB "
+          f"-> {Path(a.out) / f'bench_streamer_{a.preset}.json'}")
+
+
+if __name__ == "__main__":
+    main()
