@@ -33,7 +33,7 @@ from typing import Any
 
 import numpy as np
 
-from .diagnostics import global_balance, sherwood, uptake
+from .diagnostics import global_balance, quadrature_values, sherwood, uptake
 from .fsi_model import FSIModel, build_fsi_model
 from .physics.ale_transport import ALETransport, probe_matrix
 from .scene import Scene
@@ -203,7 +203,7 @@ class CoupledModel(FSIModel):
                "transport_newton_iterations": state.info.get("transport_newton_iterations", 0)}
         # the global balance: consistent boundary fluxes, minus uptake, minus d/dt of the store
         # (the store's rate by the transport's own BDF weights over the last three states)
-        stored = float(np.sum(np.asarray(pr.basis.interpolate(c)) * pr.basis.dx))
+        stored = float(np.sum(quadrature_values(pr.basis, c) * pr.basis.dx))
         hist = [s for s in self._storage if s[0] < state.t - 1e-15][-2:]
         self._storage = hist + [(state.t, stored)]
         rate = math.nan
@@ -224,8 +224,8 @@ class CoupledModel(FSIModel):
                 vn = tr.material_frame(self.velocity_of(state.x), None)
             vel = np.empty(2 * tr.n_nodes)
             vel[0::2], vel[1::2] = vn
-            bal = global_balance(pr, c, vel, OUTER_BOUNDARIES, t=state.t, dcdt=dcdt,
-                                 storage_rate=0.0 if dcdt is None else rate)
+            bal = global_balance(pr, c, vel, OUTER_BOUNDARIES, uptake_total=row["uptake"], t=state.t,
+                                 dcdt=dcdt, storage_rate=0.0 if dcdt is None else rate)
             row["balance_relative"] = bal.relative
             # the part of it that the convective (non-conservative) form does not conserve:
             # −∫ c ∇·b, b the fluid velocity carried to this mesh and, in the biofilm, the

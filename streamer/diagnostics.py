@@ -79,6 +79,26 @@ def local_flux_density(problem, c, boundary, dcdt=None, t=0.0) -> tuple[np.ndarr
     return dofs, spsolve(Mg.tocsc(), q)
 
 
+def quadrature_values(basis, c: np.ndarray) -> np.ndarray:
+    """The scalar FE field with DOFs ``c`` at the quadrature points of ``basis`` (a cell or facet
+    basis): array (elements or facets, points). Equal to ``basis.interpolate(c).value``, by one
+    sparse product with an operator built once per basis and kept on it (the diagnostics
+    evaluate the same bases every step, and a replayed phase's every period)."""
+    op = basis.__dict__.get("_quadrature_values_operator")
+    if op is None:
+        import scipy.sparse as sp
+
+        phi = np.stack([np.asarray(basis.basis[i][0].value) for i in range(basis.Nbfun)])
+        n_el, n_qp = phi.shape[1:]
+        rows = np.broadcast_to(np.arange(n_el * n_qp).reshape(1, n_el, n_qp), phi.shape)
+        cols = np.broadcast_to(np.asarray(basis.element_dofs)[:, :, None], phi.shape)
+        op = (sp.csr_matrix((phi.ravel(), (rows.ravel(), cols.ravel())),
+                            shape=(n_el * n_qp, basis.N)), (n_el, n_qp))
+        basis.__dict__["_quadrature_values_operator"] = op
+    Q, shape = op
+    return (Q @ np.asarray(c, dtype=float)).reshape(shape)
+
+
 def uptake(problem, c: np.ndarray) -> float:
     """Total uptake ∫_Ω χ R(c) dx [mol s⁻¹ (per m depth in 2D, per m² in 1D)], with the same
     quadrature as the discrete equation (so the balance is exact at convergence)."""
@@ -86,7 +106,7 @@ def uptake(problem, c: np.ndarray) -> float:
         return 0.0
     if problem.lumped_reaction:
         return float(problem._lumped @ problem.kinetics(c))
-    cq = np.array(problem.basis.interpolate(c))
+    cq = quadrature_values(problem.basis, c)
     return float(np.sum(problem._chi * problem.kinetics(cq) * problem.basis.dx))
 
 
@@ -377,6 +397,13 @@ def global_balance(problem, c: np.ndarray, velocity: np.ndarray, boundaries: Seq
     seen = np.zeros(problem.ndofs, dtype=bool)
     conv, diff, total = {}, {}, {}
     cache = _cache(problem)
+    # what depends on the velocity alone (b·n on each boundary, ∇·b): kept for the last velocity
+    # seen, which a replayed phase sees again every period
+    vkey = hash(np.asarray(velocity, dtype=float).tobytes())
+    if cache.get("balance_velocity_key") != (vkey, type(elem).__name__):
+        cache["balance_velocity_key"] = (vkey, type(elem).__name__)
+        cache["balance_velocity"] = {}
+    vcache = cache["balance_velocity"]
     for name in boundaries:
         facets = np.asarray(mesh.boundaries[name])
         key = ("balance_facets", name, type(elem).__name__)
@@ -384,9 +411,11 @@ def global_balance(problem, c: np.ndarray, velocity: np.ndarray, boundaries: Seq
             fb = FacetBasis(mesh, problem.element, facets=facets, intorder=2 * problem.order + 4)
             cache[key] = (fb, fb.with_element(elem))
         fb, fbv = cache[key]
-        bq = np.asarray(fbv.interpolate(velocity))
-        cq = np.asarray(fb.interpolate(c))
-        conv[name] = -float(np.sum(cq * np.einsum("ieq,ieq->eq", bq, fb.normals) * fb.dx))
+        if name not in vcache:
+            bq = np.asarray(fbv.interpolate(velocity))
+            vcache[name] = np.einsum("ieq,ieq->eq", bq, fb.normals) * fb.dx
+        cq = quadrature_values(fb, c)
+        conv[name] = -float(np.sum(cq * vcache[name]))
         d = problem.basis.get_dofs(facets).all()
         d = d[~seen[d]]
         seen[d] = True
@@ -397,14 +426,14 @@ def global_balance(problem, c: np.ndarray, velocity: np.ndarray, boundaries: Seq
     U = uptake(problem, c) if uptake_total is None else float(uptake_total)
     S = float(problem.load(t).sum())
     imbalance = sum(total.values()) + S - U - storage_rate
-    key = ("balance_volume", type(elem).__name__)
-    if key not in cache:
-        cache[key] = problem.basis.with_element(elem)
-    vb = cache[key]
-    g = vb.interpolate(velocity).grad
-    div = np.asarray(g[0, 0] + g[1, 1])
-    cq = np.asarray(problem.basis.interpolate(c).value)
-    div_term = -float(np.sum(cq * div * problem.basis.dx))
+    if "divergence" not in vcache:
+        key = ("balance_volume", type(elem).__name__)
+        if key not in cache:
+            cache[key] = problem.basis.with_element(elem)
+        g = cache[key].interpolate(velocity).grad
+        vcache["divergence"] = np.asarray(g[0, 0] + g[1, 1]) * problem.basis.dx
+    cq = quadrature_values(problem.basis, c)
+    div_term = -float(np.sum(cq * vcache["divergence"]))
     return GlobalBalance(boundary_flux=total, convective=conv, diffusive=diff, uptake=U, source=S,
                          imbalance=imbalance, relative=imbalance / U if U else float("nan"),
                          divergence_term=div_term, solver_term=-float(r[~seen].sum()))

@@ -158,3 +158,34 @@ def test_dirichlet_outlet_residual_flux_closes_pointwise_does_not():
     g = fb.interpolate(c).grad
     pointwise = float(np.sum(1e-3 * np.einsum("ieq,ieq->eq", g, fb.normals) * fb.dx))
     assert abs(bal.imbalance - bal.diffusive["outlet"] + pointwise) > 1e3 * tol
+
+
+@pytest.mark.parametrize("order", [1, 2])
+def test_quadrature_values_equal_skfem_interpolation(order):
+    """The cached sparse operator gives the field at the quadrature points as skfem does, on a
+    cell basis and on a facet basis."""
+    from streamer.diagnostics import quadrature_values
+
+    pr, _ = _setup(order, poiseuille)
+    c = np.random.default_rng(3).standard_normal(pr.ndofs)
+    fb = FacetBasis(pr.mesh, pr.element, facets=pr.mesh.boundaries["inlet"], intorder=7)
+    for basis in (pr.basis, fb):
+        ref = np.asarray(basis.interpolate(c))
+        assert np.abs(quadrature_values(basis, c) - ref).max() <= 1e-13 * np.abs(ref).max()
+        assert np.abs(quadrature_values(basis, 2 * c) - 2 * ref).max() <= 2e-13 * np.abs(ref).max()
+
+
+def test_balance_of_another_velocity_on_the_same_problem_is_not_the_cached_one():
+    """The velocity-dependent parts (b·n, ∇·b) kept on a problem are recomputed for a new
+    velocity: the second call gives what a fresh problem gives."""
+    pr, u = _setup(2, poiseuille)
+    c = _solve(pr)
+    global_balance(pr, c, u, BOUNDARIES)
+    u2 = Basis(pr.mesh, ElementVector(ElementTriP2())).project(
+        lambda x: np.stack([(1.0 + 0.5 * x[0]) * 6.0 * x[1] * (1.0 - x[1]), 0.0 * x[0]]))
+    again = global_balance(pr, c, u2, BOUNDARIES)
+    fresh_pr, _ = _setup(2, poiseuille)
+    fresh = global_balance(fresh_pr, c, u2, BOUNDARIES)
+    assert again.divergence_term == pytest.approx(fresh.divergence_term, rel=1e-12)
+    assert again.convective == pytest.approx(fresh.convective, rel=1e-12)
+    assert abs(again.divergence_term) > 1e-6 * abs(again.uptake)  # the second velocity is compressible
