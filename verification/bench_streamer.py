@@ -9,8 +9,7 @@ read back. Writes ``bench_streamer_<preset>.json`` into ``--out`` (default ``res
 unknowns, steps, the wall time of the FSI and of the replay and their minutes per simulated
 second, this process's peak resident memory (when it computed the case), the attempts the case took, the machine's load, and
 Sh̄₀, Sh̄ (last periods' mean) and the enhancement. Timings are measurements of this machine, not
-assertions; a resumed case's wall times are those of its runs' last attempts, as their summaries
-record them.
+assertions; a resumed run's wall time is summed over its attempts from its ``series.csv``.
 """
 
 from __future__ import annotations
@@ -28,8 +27,26 @@ from streamer.io import write_json
 from .stage4b import PRESETS, streamer_case
 
 
-def _minutes_per_simulated_second(summary: dict, simulated: float) -> float | None:
-    wall = summary.get("wall_time_s")
+def series_wall(path: Path) -> float | None:
+    """Wall time [s] of the steps a run's ``series.csv`` keeps, over all its attempts: its
+    ``wall_s`` column restarts at each resume, so the increments are summed (a resumed attempt
+    counts from its own start; work a killed attempt did after its last checkpoint, redone by the
+    next, counts once)."""
+    import csv
+
+    if not path.exists():
+        return None
+    with open(path, newline="") as fh:
+        w = [float(r["wall_s"]) for r in csv.DictReader(fh) if r.get("wall_s") not in (None, "")]
+    if not w:
+        return None
+    total = w[0]
+    for a, b in zip(w, w[1:]):
+        total += b - a if b >= a else b
+    return total
+
+
+def _per_simulated_second(wall: float | None, simulated: float) -> float | None:
     return wall / simulated / 60.0 if wall and simulated > 0 else None
 
 
@@ -49,18 +66,21 @@ def run(preset: str = "full", cache: Path | None = None, out: Path = Path("resul
     p = PRESETS[preset]
     res = rep.get("results", {})
     sh = res.get("Sh_mean", {}) if isinstance(res.get("Sh_mean"), dict) else {}
-    fsi_wall, rep_wall = fsi.get("wall_time_s"), rep.get("wall_time_s")
+    folder = case_folder(cache, case)
+    fsi_wall, rep_wall = series_wall(folder / "fsi" / "series.csv"), series_wall(folder / "replay" / "series.csv")
     data = {
-        "preset": preset, "case_folder": str(case_folder(cache, case)),
+        "preset": preset, "case_folder": str(folder),
         "fsi_end_s": p["fsi_end"], "record_window_s": p["record_window"], "replay_end_s": p["replay_end"],
         "unknowns": rep.get("unknowns") or fsi.get("unknowns"),
         "steps": {"fsi": fsi.get("results", {}).get("time_steps"), "replay": res.get("time_steps")},
+        # all attempts (series_wall); "last_attempt": what each run's summary records
         "wall_s": {"fsi": fsi_wall, "replay": rep_wall,
                    "total": (fsi_wall or 0.0) + (rep_wall or 0.0),
+                   "last_attempt": {"fsi": fsi.get("wall_time_s"), "replay": rep.get("wall_time_s")},
                    "this_process": wall_here},
         "minutes_per_simulated_second": {
-            "fsi": _minutes_per_simulated_second(fsi, p["fsi_end"]),
-            "replay": _minutes_per_simulated_second(rep, p["replay_end"])},
+            "fsi": _per_simulated_second(fsi_wall, p["fsi_end"]),
+            "replay": _per_simulated_second(rep_wall, p["replay_end"])},
         "how": {"fsi": fsi.get("how"), "replay": rep.get("how")},
         "attempts": record.get("attempts"), "oscillating": record.get("oscillating"),
         "Sh_mean_0": res.get("Sh_mean_0"), "Sh_mean": sh.get("mean"),
