@@ -426,11 +426,8 @@ def global_balance(problem, c: np.ndarray, velocity: np.ndarray, boundaries: Seq
     U = uptake(problem, c) if uptake_total is None else float(uptake_total)
     S = float(problem.load(t).sum())
     imbalance = sum(total.values()) + S - U - storage_rate
-    if "divergence" not in vcache:
-        key = ("balance_volume", type(elem).__name__)
-        if key not in cache:
-            cache[key] = problem.basis.with_element(elem)
-        g = cache[key].interpolate(velocity).grad
+    if "divergence" not in vcache:  # (the vector basis is not kept: ~12 × the scalar's memory)
+        g = problem.basis.with_element(elem).interpolate(velocity).grad
         vcache["divergence"] = np.asarray(g[0, 0] + g[1, 1]) * problem.basis.dx
     cq = quadrature_values(problem.basis, c)
     div_term = -float(np.sum(cq * vcache["divergence"]))
