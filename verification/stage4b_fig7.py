@@ -43,8 +43,10 @@ FLAPPING_MIN = 1e-3
 
 #: per preset: the meshes and times of stage 4b's preset, the velocities of the static and the
 #: moving cases
+#: (quick: one moving case per E, the E = 4000 Pa one being stage 4b's own run, so that
+#: `streamer reproduce --preset quick` stays within 15 minutes; no moving exponent, which needs two)
 PRESETS = {
-    "quick": {"streamer": "quick", "static_u0": U0_ALL, "moving_u0": (0.3, 0.4)},
+    "quick": {"streamer": "quick", "static_u0": U0_ALL, "moving_u0": (0.4,)},
     "medium": {"streamer": "quick", "static_u0": U0_ALL, "moving_u0": (0.25, 0.35, 0.45),
                "fsi_end": 0.3, "record_window": 0.03, "replay_end": 0.3},
     "full": {"streamer": "full", "static_u0": U0_ALL, "moving_u0": U0_ALL},
