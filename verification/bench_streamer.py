@@ -28,22 +28,18 @@ from .stage4b import PRESETS, streamer_case
 
 
 def series_wall(path: Path) -> float | None:
-    """Wall time [s] of the steps a run's ``series.csv`` keeps, over all its attempts: its
-    ``wall_s`` column restarts at each resume, so the increments are summed (a resumed attempt
-    counts from its own start; work a killed attempt did after its last checkpoint, redone by the
-    next, counts once)."""
+    """Wall time [s] of the steps a run's ``series.csv`` keeps, over all its attempts
+    (:func:`verification.stage4a_runs.wall_clock`: its ``wall_s`` column restarts at each
+    resume). None without a series."""
     import csv
+
+    from .stage4a_runs import wall_clock
 
     if not path.exists():
         return None
     with open(path, newline="") as fh:
         w = [float(r["wall_s"]) for r in csv.DictReader(fh) if r.get("wall_s") not in (None, "")]
-    if not w:
-        return None
-    total = w[0]
-    for a, b in zip(w, w[1:]):
-        total += b - a if b >= a else b
-    return total
+    return wall_clock(w)[0] if w else None
 
 
 def _per_simulated_second(wall: float | None, simulated: float) -> float | None:
