@@ -36,7 +36,7 @@ from typing import Sequence
 import numpy as np
 import scipy.sparse as sp
 import skfem
-from skfem import BilinearForm, ElementTriP1, ElementTriP2, ElementVector
+from skfem import BilinearForm, ElementTriP1, ElementTriP2, ElementVector, LinearForm
 from skfem.helpers import ddot, div, dot, grad, mul, sym_grad
 
 from streamer import linalg
@@ -248,7 +248,12 @@ class SteadyNavierStokes:
         def conv(du, v, w):
             return rho_ * dot(mul(grad(w["u0"]), du) + mul(grad(du), w["u0"]), v)
 
+        @LinearForm
+        def conv_residual(v, w):  # ρ (u·∇)u tested with v: ½ C(u) u, without assembling C(u)
+            return rho_ * dot(mul(grad(w["u0"]), w["u0"]), v)
+
         self._conv = conv
+        self._conv_residual = conv_residual
         self.timings = {"assembly": time.perf_counter() - t0, "factorization": 0.0}
         self._cache: tuple[np.ndarray, sp.csr_matrix] | None = None
 
@@ -278,10 +283,14 @@ class SteadyNavierStokes:
         return C
 
     def residual(self, x: np.ndarray) -> np.ndarray:
-        """F(x) = S x + (½ C(u) u, 0) over all dofs (Dirichlet rows included)."""
-        C = self._conv_cached(x)
+        """F(x) = S x + (½ C(u) u, 0) over all dofs (Dirichlet rows included); the convective
+        part is assembled as the vector ρ ∫ (u·∇)u · v (an order of magnitude cheaper than C(u),
+        which only a Jacobian needs)."""
+        t0 = time.perf_counter()
+        u = x[: self.Nu]
         F = self.S @ x
-        F[: self.Nu] += 0.5 * (C @ x[: self.Nu])
+        F[: self.Nu] += self._conv_residual.assemble(self.basis_u, u0=self.basis_u.interpolate(u))
+        self.timings["assembly"] += time.perf_counter() - t0
         return F
 
     def jacobian(self, x: np.ndarray) -> sp.csr_matrix:
@@ -341,7 +350,7 @@ class SteadyNavierStokes:
         f = self.free
         nw = NewtonSolver(solver, tol=tol, maxit=maxit, reuse=reuse, policy="ratio",
                           reuse_ratio=0.1, reuse_below=reuse_below, line_search=5,
-                          refinement=None, stall_tol=0.0)
+                          stall_tol=0.0)
 
         def fun(x, jac):
             return self.residual(x), (self.jacobian(x)[f][:, f] if jac else None)
