@@ -86,7 +86,12 @@ def numbers(run: Path) -> dict:
     out["tip"] = {k: tip.get(k) for k in ("mean", "amplitude", "frequency", "periodic")}
     f_tip = tip.get("frequency") or np.nan
     T = _period(f_tip, t)
-    last = t >= t[-1] - T - 1e-12
+    # the last period: its last m = round(T/Δt) samples, each phase once (a window closed at
+    # both ends would count the period's first phase twice and bias the mean by up to A/(m+1))
+    dt = float(np.median(np.diff(t)))
+    m = max(1, min(t.size - 1, int(round(T / dt))))
+    last = np.zeros(t.size, dtype=bool)
+    last[-m:] = True
     out["window_s"] = [float(t[last][0]), float(t[-1])]
     for k in ("Sh_mean", "Sh_tail", "Sh_head"):
         y = s[k]
@@ -115,7 +120,7 @@ def numbers(run: Path) -> dict:
         with np.load(surf) as a:
             ts, Sh, s_ = a["t"], a["Sh"], a["s"]
             on_tail = a["on_tail"]
-            lastS = ts >= t[-1] - T - 1e-12
+            lastS = ts >= t[last][0] - 1e-9 * dt
             tail_far = on_tail & (s_ > np.quantile(s_[on_tail], 0.25)) & (s_ < np.quantile(s_[on_tail], 0.75))
             out["tail_plateau"] = {"static": float(np.median(Sh[0, tail_far])),
                                    "moving_last_period": float(np.median(Sh[lastS][:, tail_far].mean(axis=0))),
