@@ -65,8 +65,9 @@ class _PardisoFactor:
 
     :meth:`factorize` runs MKL's analysis (ordering, symbolic factorisation, scaling and matching)
     only when the pattern is new (phase 12), and otherwise the numerical factorisation alone
-    (phase 22): 0.11–0.14 s instead of 0.65 s for the standard streamer's 34k-unknown FSI
-    Jacobian (``verification/bench_linear.py``). A solve is phase 33 on the current factors and
+    (phase 22): on the standard streamer's 34k-unknown FSI Jacobians 0.16 s per factorisation
+    instead of 0.79 s, averaged over a 30-step run (``verification/bench_fsi.py``, 13
+    factorisations). A solve is phase 33 on the current factors and
     its residual is checked. If a reused analysis gives an inaccurate solve, the matrix is
     analysed afresh and solved again; if that fails too, SuperLU solves it. Frees MKL's memory
     when garbage-collected.
