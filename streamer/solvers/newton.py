@@ -132,8 +132,8 @@ class NewtonSolver:
     ``refresh()`` forgets the factorisation (after Δt changes, for example).
 
     ``linear_rtol``: the relative residual ‖J δ + R‖ / ‖R‖ each linear solve must reach (an
-    inexact-Newton forcing term η; Pardiso's solve without refinement steps, ``refinement=0``,
-    reaches 3e-7–3e-6 on the FSI Jacobians). The iteration then contracts by max(η, ρ), and
+    inexact-Newton forcing term η, which Pardiso's solve without refinement steps,
+    ``refinement=0``, meets on the FSI Jacobians). The iteration then contracts by max(η, ρ), and
     the contraction ρ of a chord step is 1e-3–0.5, so η = 1e-5 changes neither the iteration
     count nor the converged state beyond ``tol``. A solve that misses η is refined, re-analysed
     or redone with SuperLU (:class:`~streamer.linalg.Factorizer`).
