@@ -48,7 +48,7 @@ def _per_simulated_second(wall: float | None, simulated: float) -> float | None:
 
 def run(preset: str = "full", cache: Path | None = None, out: Path = Path("results/bench"),
         quiet: bool = False) -> dict:
-    from streamer.sweep import case_folder, load_result, run_case
+    from streamer.sweep import case_folder, load_result, result_row, run_case
 
     out = Path(out)
     cache = Path(cache) if cache is not None else out / "cases"
@@ -61,7 +61,7 @@ def run(preset: str = "full", cache: Path | None = None, out: Path = Path("resul
     fsi, rep = runs.get("fsi", {}), runs.get("replay", {})
     p = PRESETS[preset]
     res = rep.get("results", {})
-    sh = res.get("Sh_mean", {}) if isinstance(res.get("Sh_mean"), dict) else {}
+    row = result_row(record)  # the sweep's own reading of a case: Sh̄₀, Sh̄, enhancements, tip
     folder = case_folder(cache, case)
     fsi_wall, rep_wall = series_wall(folder / "fsi" / "series.csv"), series_wall(folder / "replay" / "series.csv")
     data = {
@@ -79,10 +79,9 @@ def run(preset: str = "full", cache: Path | None = None, out: Path = Path("resul
             "replay": _per_simulated_second(rep_wall, p["replay_end"])},
         "how": {"fsi": fsi.get("how"), "replay": rep.get("how")},
         "attempts": record.get("attempts"), "oscillating": record.get("oscillating"),
-        "Sh_mean_0": res.get("Sh_mean_0"), "Sh_mean": sh.get("mean"),
-        "Sh_enhancement": sh.get("enhancement"),
-        "Sh_tail_enhancement": (res.get("Sh_tail") or {}).get("enhancement"),
-        "tip_uy": fsi.get("results", {}).get("tip_uy"),
+        "result": {k: row.get(k) for k in ("status", "Sh_mean_0", "Sh_mean", "enhancement", "Sh_tail_0",
+                                           "Sh_tail", "tail_enhancement", "tip_amplitude_m",
+                                           "tip_frequency_Hz", "tip_periodic")},
         # (None when the finished case was only read back: this process computed nothing)
         "read_back": read_back,
         "peak_rss_mib_this_process": (None if read_back else
