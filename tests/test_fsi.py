@@ -44,9 +44,42 @@ def _taylor_ratios(pr, x, hist):
     return rem
 
 
+@pytest.mark.parametrize("moving", [True, False])
+def test_closed_form_fluid_derivatives_equal_complex_steps(th_coarse, moving):
+    """Every entry of the hand-derived fluid derivatives equals its complex-step derivative.
+
+    At random data (F far from I, nonzero history), pointwise; then the assembled Jacobians.
+    Complex steps are exact to round-off (no subtraction), so the two agree to ~1e-13.
+    """
+    solid = SolidModel.from_shear(1000.0, 0.5e6, 0.4) if moving else None
+    pr = FSIProblem(th_coarse, FluidModel(1000.0, 1.0), solid, InletProfile("parabolic", 1.0, 2.0))
+    g = pr.groups[0]
+    assert g.name == "fluid" and g.derivatives is not None
+    rng = np.random.default_rng(11)
+    Z = 0.2 * rng.standard_normal((len(pr.fields), 3) + g.dx.shape)
+    H = pr._H(g, {"c0": 1.7, "xh": rng.standard_normal(pr.ndofs)})
+    R_cs, D_cs = pr._pointwise_jacobian(g, Z, H, exact=True)
+    R_cf, D_cf = pr._pointwise_jacobian(g, Z, H)
+    np.testing.assert_allclose(R_cf, R_cs, rtol=0, atol=1e-13 * np.abs(R_cs).max())
+    nonzero = {k for k, d in D_cs.items() if np.any(d != 0)}
+    assert len(nonzero) > 10  # not a vacuous comparison
+    for k in nonzero:
+        assert k in D_cf, f"closed form lacks the entry {k}"
+    for k, d in D_cs.items():
+        got = np.broadcast_to(D_cf.get(k, 0.0), d.shape)
+        np.testing.assert_allclose(got, d, rtol=0, atol=1e-12 * max(1.0, np.abs(d).max()), err_msg=str(k))
+    # the assembled matrices: closed form against complex steps through the same assembly
+    x = _random_state(pr)
+    hist = {"c0": 50.0, "xh": 1e-2 * rng.standard_normal(pr.ndofs)}
+    J_cf = pr.residual_and_jacobian(x, 0.5, hist)[1]
+    g.derivatives = None
+    J_cs = pr.residual_and_jacobian(x, 0.5, hist)[1]
+    assert abs(J_cf - J_cs).max() <= 1e-12 * abs(J_cs).max()
+
+
 @pytest.mark.parametrize("case", ["fsi-svk", "fsi-neo-hookean", "cfd-rigid", "csm"])
 def test_jacobian_taylor(th_coarse, case):
-    """The complex-step Jacobian is the derivative of the discrete residual: remainder O(ε²)."""
+    """The assembled Jacobian is the derivative of the discrete residual: remainder O(ε²)."""
     fluid = FluidModel(1000.0, 1.0) if case != "csm" else None
     law = "neo-hookean" if case == "fsi-neo-hookean" else "svk"
     solid = None if case == "cfd-rigid" else SolidModel.from_shear(1000.0, 0.5e6, 0.4, law=law,

@@ -192,6 +192,82 @@ def fluid_coefficients(Z, H, moving: bool):
     return R
 
 
+def fluid_derivatives(Z, H, moving: bool):
+    """(R, dR) of the ALE fluid in closed form: ``dR[(tf, α, f, β)] = ∂R[tf, α]/∂Z[f, β]``.
+
+    The same coefficients as :func:`fluid_coefficients` (R is computed by it), differentiated by
+    hand, which costs a few real array operations per entry instead of one complex evaluation
+    of all coefficients per input. Entries that are zero are absent; the values are arrays
+    broadcastable to the quadrature points' shape (nel, nq). With index notation (i, j, a, b in
+    {0, 1}), A = F⁻¹, L = ∇v A, the convective velocity c = v − ∂_t u, σ = μ(L + Lᵀ) − p I::
+
+        dJ/dH_ab = J A_ba,  dA_kj/dH_ab = −A_ka A_bj,  dL_ij/dG_ab = δ_ia A_bj,  dL_ij/dH_ab = −L_ia A_bj
+
+    with G = ∇_X v and H = ∇_X u. ``tests/test_fsi.py`` checks every entry against complex-step
+    differentiation of :func:`fluid_coefficients`.
+    """
+    R = fluid_coefficients(Z, H, moving)
+    v, G = Z[0:2, 0], Z[0:2, 1:3]
+    rho, mu, c0 = H["rho"], H["mu"], H["c0"]
+    vdot = c0 * v + H["vh"]
+    if moving:
+        u, Hm = Z[2:4, 0], Z[2:4, 1:3]
+        F = _eye_like(u[0]) + Hm
+        A, J = _inv2(F)
+        c = v - (c0 * u + H["uh"])
+        L = np.einsum("ik...,kj...->ij...", G, A)
+        ip = 4
+    else:
+        A = np.eye(2)  # scalars: F = I
+        J = 1.0
+        c = v
+        L = G
+        ip = 2
+    sigma = mu * (L + np.swapaxes(L, 0, 1))
+    sigma[0, 0] -= Z[ip, 0]
+    sigma[1, 1] -= Z[ip, 0]
+    rJ = rho * J
+    Ac = [A[b, 0] * c[0] + A[b, 1] * c[1] for b in range(2)]  # (A c)_b
+    AAt = [[A[b, 0] * A[j, 0] + A[b, 1] * A[j, 1] for j in range(2)] for b in range(2)]
+    D = {}
+    for i in range(2):
+        for m in range(2):  # ∂/∂v_m
+            D[(i, 0, m, 0)] = rJ * (L[i, m] + c0) if i == m else rJ * L[i, m]
+            if moving:  # ∂/∂u_m through the mesh velocity
+                D[(i, 0, 2 + m, 0)] = -c0 * rJ * L[i, m]
+    for a in range(2):
+        for b in range(2):  # ∂/∂G_ab
+            D[(a, 0, a, 1 + b)] = rJ * Ac[b]
+            for i in range(2):
+                for j in range(2):
+                    val = A[b, i] * A[j, a]
+                    if i == a:
+                        val = val + AAt[b][j]
+                    D[(i, 1 + j, a, 1 + b)] = (J * mu) * val
+            D[(ip, 0, a, 1 + b)] = -J * A[b, a]
+    for i in range(2):
+        for j in range(2):  # ∂/∂p
+            D[(i, 1 + j, ip, 0)] = -J * A[j, i]
+    if not moving:
+        return R, D
+    sAt = [[sigma[i, 0] * A[j, 0] + sigma[i, 1] * A[j, 1] for j in range(2)] for i in range(2)]  # σAᵀ
+    AL = [[A[j, 0] * L[0, a] + A[j, 1] * L[1, a] for a in range(2)] for j in range(2)]  # (A L)_ja
+    trL = L[0, 0] + L[1, 1]
+    M = [vdot[i] + L[i, 0] * c[0] + L[i, 1] * c[1] for i in range(2)]  # R[i, 0] = ρ J M_i
+    for a in range(2):
+        for b in range(2):  # ∂/∂H_ab
+            key = (2 + a, 1 + b)
+            JA = J * A[b, a]
+            for i in range(2):
+                D[(i, 0) + key] = rho * JA * M[i] - rJ * L[i, a] * Ac[b]
+                for j in range(2):
+                    D[(i, 1 + j) + key] = (JA * sAt[i][j] - J * A[j, a] * sAt[i][b]
+                                           - (J * mu) * (L[i, a] * AAt[b][j] + A[b, i] * AL[j][a]))
+            D[(ip, 0) + key] = J * AL[b][a] - JA * trL
+            D[(2 + a, 1 + b) + key] = H["alpha"]  # mesh motion α ∇u
+    return R, D
+
+
 def solid_coefficients(Z, H):
     """Pointwise residual coefficients of the elastic solid (fields vx, vy, ux, uy, p; p unused).
 
@@ -234,10 +310,14 @@ class _Group:
     phi1: np.ndarray  # (3, 3, nel, nq)
     dx: np.ndarray  # (nel, nq) quadrature weights × |det|
     coefficients: Callable
+    #: closed-form (R, dR) like :func:`fluid_derivatives`; ``None``: complex-step differentiation
+    derivatives: Callable | None = None
     inputs: list[tuple[int, int]] = field(default_factory=list)  # (field, α) the coefficients depend on
     couplings: dict = field(default_factory=dict)  # (tf, f) -> list of (α, β) structural non-zeros
     row_mask: dict = field(default_factory=dict)  # test field -> (6, nel) 0/1 mask of kept rows
     masked: dict = field(default_factory=dict)  # test field -> shape functions × row mask (cache)
+    test_T: dict = field(default_factory=dict)  # (test field, α range) -> masked test functions, for matmul
+    trial_T: dict = field(default_factory=dict)  # field -> (nel, nq, 3, nloc), for matmul
 
 
 def _shape_functions(basis: skfem.CellBasis) -> np.ndarray:
@@ -317,6 +397,7 @@ class FSIProblem:
         if fluid is not None:
             g = self._make_group("fluid", mesh, fluid_elems, intorder,
                                  lambda Z, H: fluid_coefficients(Z, H, self.moving))
+            g.derivatives = lambda Z, H: fluid_derivatives(Z, H, self.moving)
             nf = len(self.fields)
             g.inputs = ([(0, 0), (0, 1), (0, 2), (1, 0), (1, 1), (1, 2)]
                         + ([(2, 0), (2, 1), (2, 2), (3, 0), (3, 1), (3, 2)] if self.moving else [])
@@ -457,62 +538,93 @@ class FSIProblem:
         Z = 0.1 * rng.standard_normal((nf, 3) + g.dx.shape)
         hist = {"c0": 1.3, "xh": rng.standard_normal(self.ndofs)}
         H = self._H(g, hist)
-        D = self._pointwise_jacobian(g, Z, H)[1]
+        D = self._pointwise_jacobian(g, Z, H, exact=True)[1]
         g.couplings = {}
-        for (f, beta), Df in D.items():
-            for tf in range(nf):
-                for alpha in range(3):
-                    if np.any(Df[tf, alpha] != 0):
-                        g.couplings.setdefault((tf, f), []).append((alpha, beta))
+        for (tf, alpha, f, beta), d in D.items():
+            if np.any(d != 0):
+                g.couplings.setdefault((tf, f), []).append((alpha, beta))
 
-    def _pointwise_jacobian(self, g: _Group, Z: np.ndarray, H: dict):
-        """(R, {(f, β): ∂R/∂Z[f, β]}) by complex steps in each input."""
+    def _pointwise_jacobian(self, g: _Group, Z: np.ndarray, H: dict, exact: bool = False):
+        """(R, {(tf, α, f, β): ∂R[tf, α]/∂Z[f, β]}): closed form if the group has it, else complex steps.
+
+        ``exact=True`` forces the complex steps (the reference the closed forms are tested against).
+        """
+        if g.derivatives is not None and not exact:
+            return g.derivatives(Z, H)
         D = {}
         R = None
         for f, beta in g.inputs:
             Zc = Z.astype(complex)
             Zc[f, beta] += 1j * COMPLEX_STEP
             Rc = g.coefficients(Zc, H)
-            D[(f, beta)] = Rc.imag / COMPLEX_STEP
+            dR = Rc.imag / COMPLEX_STEP
+            for tf in range(dR.shape[0]):
+                for alpha in range(3):
+                    D[(tf, alpha, f, beta)] = dR[tf, alpha]
             if R is None:
                 R = Rc.real
         return R, D
 
     # ------------------------------------------------------------------ assembly
     def _block_entries(self, g: _Group, tf: int, f: int):
-        phi_t, dofs_t = self._field_phi(g, tf)
-        phi_f, dofs_f = self._field_phi(g, f)
-        rows = self.index(tf, dofs_t)
-        cols = self.index(f, dofs_f)
-        na, nb = rows.shape[0], cols.shape[0]
-        R = np.broadcast_to(rows[:, None, :], (na, nb, rows.shape[1]))
-        C = np.broadcast_to(cols[None, :, :], (na, nb, cols.shape[1]))
+        """Global (row, column) of every entry of the element blocks (tf, f), in (element, a, b) order."""
+        _, dofs_t = self._field_phi(g, tf)
+        _, dofs_f = self._field_phi(g, f)
+        rows = self.index(tf, dofs_t).T  # (nel, na)
+        cols = self.index(f, dofs_f).T  # (nel, nb)
+        na, nb = rows.shape[1], cols.shape[1]
+        R = np.broadcast_to(rows[:, :, None], (rows.shape[0], na, nb))
+        C = np.broadcast_to(cols[:, None, :], (rows.shape[0], na, nb))
         return R.ravel(), C.ravel()
 
     def _build_pattern(self) -> None:
-        """Sparsity pattern of the free×free Jacobian and where each element entry goes."""
+        """Sparsity pattern of the free×free Jacobian and where each element entry goes.
+
+        All element entries of all couplings are written into one buffer; ``self._pos`` maps each
+        to its place in the CSR data, entries of Dirichlet rows or columns to a spare slot at the
+        end, so that one ``bincount`` sums them all.
+        """
         fmap = -np.ones(self.ndofs, dtype=np.int64)
         fmap[self.free] = np.arange(self.free.size)
         self._fmap = fmap
-        keys, self._slots = [], []
+        keys, keeps, self._slots = [], [], []
         n = self.free.size
+        start = 0
         for g in self.groups:
             for (tf, f) in g.couplings:
                 r, c = self._block_entries(g, tf, f)
                 fr, fc = fmap[r], fmap[c]
                 keep = (fr >= 0) & (fc >= 0)
                 keys.append(fr[keep] * n + fc[keep])
-                self._slots.append((g, tf, f, keep))
+                keeps.append(keep)
+                self._slots.append((g, tf, f, slice(start, start + r.size)))
+                start += r.size
         allk = np.concatenate(keys) if keys else np.zeros(0, np.int64)
         uniq, inv = np.unique(allk, return_inverse=True)
         self._nnz = uniq.size
         self._indices = (uniq % n).astype(np.int32)
         self._indptr = np.searchsorted(uniq // n, np.arange(n + 1)).astype(np.int64)
-        pos, start = [], 0
-        for k in keys:
-            pos.append(inv[start:start + k.size])
-            start += k.size
+        keep = np.concatenate(keeps) if keeps else np.zeros(0, bool)
+        pos = np.full(start, self._nnz, dtype=np.intp)  # the spare slot
+        pos[keep] = inv
         self._pos = pos
+        self._entries = start
+
+    def _matmul_layouts(self, g: _Group, tf: int, f: int, alphas: slice, betas: slice):
+        """Test functions as (nel, na, nq·nα), trial functions as (nel, nq, nβ, nb) (cached).
+
+        ``alphas`` / ``betas``: the range of derivative orders (value, d/dx, d/dy) the coupling uses.
+        """
+        key = (tf, alphas.start, alphas.stop)
+        if key not in g.test_T:
+            phi, _ = self._test_phi(g, tf)  # (3, na, nel, nq)
+            nel, nq = g.dx.shape
+            t = phi[alphas].transpose(2, 1, 3, 0)  # (nel, na, nq, nα)
+            g.test_T[key] = np.ascontiguousarray(t).reshape(nel, phi.shape[1], -1)
+        if f not in g.trial_T:
+            phi, _ = self._field_phi(g, f)
+            g.trial_T[f] = np.ascontiguousarray(phi.transpose(2, 3, 0, 1))  # (nel, nq, 3, nb)
+        return g.test_T[key], g.trial_T[f][:, :, betas]
 
     def residual_and_jacobian(self, x: np.ndarray, t: float | None = None, hist: dict | None = None,
                               jacobian: bool = True, groups: Sequence[str] | None = None):
@@ -524,7 +636,7 @@ class FSIProblem:
         """
         t0 = time.perf_counter()
         Rg = np.zeros(self.ndofs)
-        data = np.zeros(self._nnz) if jacobian else None
+        entries = np.empty(self._entries) if jacobian else None
         slot = 0
         for g in self.groups:
             use = groups is None or g.name in groups
@@ -543,19 +655,26 @@ class FSIProblem:
                 Rg += np.bincount(np.concatenate(rows), weights=np.concatenate(vals), minlength=self.ndofs)
             if jacobian:
                 for (tf, f), pairs in g.couplings.items():
-                    gg, tf_, f_, keep = self._slots[slot]
+                    gg, tf_, f_, where = self._slots[slot]
                     assert gg is g and tf_ == tf and f_ == f
-                    phi_t, _ = self._test_phi(g, tf)
-                    phi_f, _ = self._field_phi(g, f)
-                    W = np.zeros((phi_t.shape[0],) + phi_f.shape[1:])  # (3, nb, nel, nq)
+                    al = [a for a, _ in pairs]
+                    be = [b for _, b in pairs]
+                    alphas, betas = slice(min(al), max(al) + 1), slice(min(be), max(be) + 1)
+                    test, trial = self._matmul_layouts(g, tf, f, alphas, betas)
+                    nel, nq = g.dx.shape
+                    # pointwise (α, β) matrices of the coupling, quadrature weights included
+                    Dm = np.zeros((nel, nq, alphas.stop - alphas.start, betas.stop - betas.start))
                     for alpha, beta in pairs:
-                        W[alpha] += D[(f, beta)][tf, alpha] * g.dx * phi_f[beta]
-                    K = np.einsum("saen,sben->abe", phi_t, W)
-                    data += np.bincount(self._pos[slot], weights=K.ravel()[keep], minlength=self._nnz)
+                        Dm[:, :, alpha - alphas.start, beta - betas.start] = D[(tf, alpha, f, beta)] * g.dx
+                    W = np.matmul(Dm, trial)  # (nel, nq, nα, nb)
+                    # element blocks K[e, a, b] = Σ_{q, α} test[e, a, (q, α)] W[e, (q, α), b]
+                    np.matmul(test, W.reshape(nel, test.shape[2], -1),
+                              out=entries[where].reshape(nel, test.shape[1], -1))
                     slot += 1
         J = None
         if jacobian:
             n = self.free.size
+            data = np.bincount(self._pos, weights=entries, minlength=self._nnz + 1)[:self._nnz]
             J = sp.csr_matrix((data, self._indices, self._indptr), shape=(n, n))
         dt_ = time.perf_counter() - t0
         self.timings["assembly"] += dt_
