@@ -526,9 +526,12 @@ class FSIProblem:
     def _Z(self, g: _Group, x: np.ndarray) -> np.ndarray:
         nf = len(self.fields)
         Z = np.empty((nf, 3) + g.dx.shape)
+        nel, nq = g.dx.shape
         for f in range(nf):
-            phi, dofs = self._field_phi(g, f)
-            Z[f] = np.einsum("saen,ae->sen", phi, x[self.index(f, dofs)])
+            _, dofs = self._field_phi(g, f)
+            trial = self._trial_layout(g, f).reshape(nel, 3 * nq, -1)  # (nel, (q, s), b)
+            local = x[self.index(f, dofs)].T[:, :, None]  # (nel, b, 1)
+            Z[f] = np.matmul(trial, local).reshape(nel, nq, 3).transpose(2, 0, 1)
         return Z
 
     def _discover_couplings(self, g: _Group) -> None:
@@ -610,10 +613,10 @@ class FSIProblem:
         self._pos = pos
         self._entries = start
 
-    def _matmul_layouts(self, g: _Group, tf: int, f: int, alphas: slice, betas: slice):
-        """Test functions as (nel, na, nq·nα), trial functions as (nel, nq, nβ, nb) (cached).
+    def _test_layout(self, g: _Group, tf: int, alphas: slice) -> np.ndarray:
+        """Masked test functions of field ``tf`` as (nel, na, nq·nα), for ``matmul`` (cached).
 
-        ``alphas`` / ``betas``: the range of derivative orders (value, d/dx, d/dy) the coupling uses.
+        ``alphas``: the range of derivative orders (value, d/dx, d/dy) used.
         """
         key = (tf, alphas.start, alphas.stop)
         if key not in g.test_T:
@@ -621,10 +624,14 @@ class FSIProblem:
             nel, nq = g.dx.shape
             t = phi[alphas].transpose(2, 1, 3, 0)  # (nel, na, nq, nα)
             g.test_T[key] = np.ascontiguousarray(t).reshape(nel, phi.shape[1], -1)
+        return g.test_T[key]
+
+    def _trial_layout(self, g: _Group, f: int) -> np.ndarray:
+        """Shape functions of field ``f`` as (nel, nq, 3, nb), for ``matmul`` (cached)."""
         if f not in g.trial_T:
             phi, _ = self._field_phi(g, f)
-            g.trial_T[f] = np.ascontiguousarray(phi.transpose(2, 3, 0, 1))  # (nel, nq, 3, nb)
-        return g.test_T[key], g.trial_T[f][:, :, betas]
+            g.trial_T[f] = np.ascontiguousarray(phi.transpose(2, 3, 0, 1))
+        return g.trial_T[f]
 
     def residual_and_jacobian(self, x: np.ndarray, t: float | None = None, hist: dict | None = None,
                               jacobian: bool = True, groups: Sequence[str] | None = None):
@@ -648,9 +655,12 @@ class FSIProblem:
                 Rq = g.coefficients(Z, H)
             if use:
                 rows, vals = [], []
+                nel, nq = g.dx.shape
                 for tf in range(len(self.fields)):
-                    phi, dofs = self._test_phi(g, tf)
-                    vals.append(np.einsum("sen,saen->ae", Rq[tf] * g.dx, phi).ravel())
+                    _, dofs = self._test_phi(g, tf)
+                    test = self._test_layout(g, tf, slice(0, 3))  # (nel, a, (q, s))
+                    weighted = (Rq[tf] * g.dx).transpose(1, 2, 0).reshape(nel, 3 * nq, 1)
+                    vals.append(np.matmul(test, weighted).T.ravel())  # (a, e) order, as dofs
                     rows.append(self.index(tf, dofs).ravel())
                 Rg += np.bincount(np.concatenate(rows), weights=np.concatenate(vals), minlength=self.ndofs)
             if jacobian:
@@ -660,7 +670,8 @@ class FSIProblem:
                     al = [a for a, _ in pairs]
                     be = [b for _, b in pairs]
                     alphas, betas = slice(min(al), max(al) + 1), slice(min(be), max(be) + 1)
-                    test, trial = self._matmul_layouts(g, tf, f, alphas, betas)
+                    test = self._test_layout(g, tf, alphas)
+                    trial = self._trial_layout(g, f)[:, :, betas]
                     nel, nq = g.dx.shape
                     # pointwise (α, β) matrices of the coupling, quadrature weights included
                     Dm = np.zeros((nel, nq, alphas.stop - alphas.start, betas.stop - betas.start))
