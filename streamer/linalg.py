@@ -20,8 +20,26 @@ SOLVERS = ("auto", "pardiso", "scipy")
 
 
 @functools.lru_cache(maxsize=1)
+def _point_pypardiso_at_mkl() -> None:
+    """Tell pypardiso where MKL's runtime library is, when it is in this Python's ``lib``.
+
+    Without ``PYPARDISO_MKL_RT`` pypardiso searches all of ``sys.prefix`` recursively, on import
+    and on every solver it makes (about 0.3 s each here). A user's own setting is kept.
+    """
+    import glob
+    import os
+    import sys
+
+    if "PYPARDISO_MKL_RT" not in os.environ:
+        found = sorted(glob.glob(f"{sys.prefix}/lib/libmkl_rt.so*") + glob.glob(f"{sys.prefix}/lib/libmkl_rt*.dylib"),
+                       key=len)
+        if found:
+            os.environ["PYPARDISO_MKL_RT"] = found[0]
+
+
 def pardiso_available() -> bool:
     """True when pypardiso (MKL Pardiso) imports on this platform."""
+    _point_pypardiso_at_mkl()
     try:
         import pypardiso  # noqa: F401
     except Exception:  # pragma: no cover - platform without MKL
@@ -76,6 +94,7 @@ class _PardisoFactor:
     def __init__(self, refinement: int | None = None, check: float | None = None):
         import os
 
+        _point_pypardiso_at_mkl()
         import pypardiso
 
         self._ps = pypardiso.PyPardisoSolver()
@@ -89,14 +108,50 @@ class _PardisoFactor:
         self._A: sp.csr_matrix | None = None         # the matrix of the current factors
         self._analysed: sp.csr_matrix | None = None  # the matrix the analysis was made for
         self._fallback = None
+        self._index_for: sp.csr_matrix | None = None  # the matrix of the cached 1-based indices
+        self._index: tuple[np.ndarray, np.ndarray] | None = None
         self._check = RESIDUAL_CHECK if check is None else float(check)
         self.generation = 0
         self.counts = {"analyses": 0, "factorizations": 0, "reanalyses": 0, "superlu": 0}
 
+    def _one_based(self, A: sp.csr_matrix) -> tuple[np.ndarray, np.ndarray]:
+        """Pardiso's 1-based int32 (indptr, indices) of ``A``, kept while the pattern is the same."""
+        if self._index_for is not A:
+            if self._index_for is None or not _same_pattern(A, self._index_for):
+                self._index = (A.indptr.astype(np.int32) + 1, A.indices.astype(np.int32) + 1)
+            self._index_for = A
+        return self._index
+
     def _phase(self, phase: int, A: sp.csr_matrix, b: np.ndarray) -> np.ndarray:
-        self._ps.set_phase(phase)
-        self._ps.set_iparm(12, 0)  # CSR input: solve A x = b
-        return self._ps._call_pardiso(A, b)
+        """One call of MKL's ``pardiso`` (the handle and iparm of the pypardiso solver).
+
+        pypardiso's own call converts the index arrays on every solve (4–5 ms for a 1.1M-entry
+        Jacobian); here they are converted once per pattern.
+        """
+        import ctypes
+
+        ps = self._ps
+        ps.set_iparm(12, 0)  # CSR input: solve A x = b
+        ia, ja = self._one_based(A)
+        b = np.asfortranarray(b, dtype=float)
+        x = np.zeros_like(b)
+        data = np.ascontiguousarray(A.data, dtype=float)
+        err = ctypes.c_int32(0)
+        i32, f64 = ctypes.POINTER(ctypes.c_int32), ctypes.POINTER(ctypes.c_double)
+        one = ctypes.c_int32(1)
+        ps._mkl_pardiso(ps.pt.ctypes.data_as(ctypes.POINTER(ps._pt_type[0])), ctypes.byref(one),
+                        ctypes.byref(one), ctypes.byref(ctypes.c_int32(ps.mtype)),
+                        ctypes.byref(ctypes.c_int32(phase)), ctypes.byref(ctypes.c_int32(A.shape[0])),
+                        data.ctypes.data_as(f64), ia.ctypes.data_as(i32), ja.ctypes.data_as(i32),
+                        ps.perm.ctypes.data_as(i32),
+                        ctypes.byref(ctypes.c_int32(1 if b.ndim == 1 else b.shape[1])),
+                        ps.iparm.ctypes.data_as(i32), ctypes.byref(ctypes.c_int32(ps.msglvl)),
+                        b.ctypes.data_as(f64), x.ctypes.data_as(f64), ctypes.byref(err))
+        if err.value != 0:
+            import pypardiso
+
+            raise pypardiso.pardiso_wrapper.PyPardisoError(err.value)
+        return np.ascontiguousarray(x)
 
     def factorize(self, A: sp.csr_matrix) -> None:
         """Factorise ``A`` (CSR, sorted indices), reusing the analysis when its pattern is known."""

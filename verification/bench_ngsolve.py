@@ -8,7 +8,12 @@ The drag coefficient c_D of the cylinder at Re = 20 (reference 5.57953523384, Jo
 a ladder of meshes for each code, on the same machine and with the same two threads:
 
 * **ours**: Taylor–Hood P2/P1 on a curved P2 mesh (``streamer.geometry.build_mesh``, sizes
-  scaled by f), ``solve_steady_ns`` with its defaults, c_D from the consistent residual force;
+  scaled by f), ``solve_steady_ns`` (stage 3's steady solver) with its defaults, c_D from the
+  consistent residual force;
+* **ours, FSI machinery**: the same meshes and elements solved by the machinery every FSI step
+  runs on (``FSIProblem`` with a rigid body, steady: pointwise coefficients with closed-form
+  derivatives, batched element matrices, ``NewtonSolver`` from zero), c_D from its residual
+  force (``FSIProblem.forces``);
 * **NGSolve**: Taylor–Hood P(k)/P(k−1), k = 2 and 3, on netgen meshes curved to order k, its
   Newton solver with UMFPACK (the PyPI wheel's Pardiso needs another MKL than ours), c_D from the
   residual tested with the cylinder's boundary values, the same definition as ours.
@@ -101,6 +106,36 @@ def ours(factors=OUR_FACTORS) -> list[dict]:
     return rows
 
 
+def ours_fsi(factors=OUR_FACTORS, tol: float = 1e-10) -> list[dict]:
+    """Our ladder on the FSI step's machinery (rigid body, steady): one row per mesh factor f."""
+    import numpy as np
+
+    from streamer.geometry import StreamerGeometry, build_mesh
+    from streamer.physics.fsi import FluidModel, FSIProblem, InletProfile
+    from streamer.solvers.newton import NewtonSolver
+
+    rows = []
+    for f in factors:
+        t0 = time.perf_counter()
+        m = build_mesh(StreamerGeometry.schafer_turek(), interface_size=0.02 * f, biofilm_size=0.02 * f,
+                       far_size=0.08 * f, wake_size=0.04 * f, order=2, wake_half_width=0.1)
+        pr = FSIProblem(m, FluidModel(1.0, 1e-3), None, InletProfile("parabolic", 0.2), walls="no-slip",
+                        body_boundaries=("head_surface",))
+        pr.static = True
+        x0 = pr.apply_dirichlet(np.zeros(pr.ndofs), None)
+        x, rep = NewtonSolver(tol=tol, maxit=30).solve(
+            lambda x, j: pr.residual_and_jacobian(x, None, None, jacobian=j), x0, pr.free, pr.step_norm)
+        if not rep.converged:
+            raise RuntimeError(f"bench_ngsolve: the FSI machinery's Newton failed at f = {f}: {rep.reason}")
+        drag, _ = pr.forces(x)
+        cd = drag / (0.5 * 0.2**2 * 0.1)
+        rows.append({"f": f, "elements": "P2/P1, curved P2 (FSI machinery)", "triangles": int(m.t.shape[1]),
+                     "unknowns": int(pr.free.size), "newton_iterations": rep.iterations,
+                     "factorizations": rep.factorizations, "c_D": cd, "error": cd - CD_REF,
+                     "wall_s": time.perf_counter() - t0})
+    return rows
+
+
 def ngsolve(python: str, levels=NGSOLVE_LEVELS) -> dict:
     """NGSolve's ladder, run by the interpreter ``python``: {"version", "rows"} or {"error"}."""
     try:
@@ -122,6 +157,16 @@ def ngsolve(python: str, levels=NGSOLVE_LEVELS) -> dict:
     return out
 
 
+def _warm_up() -> None:
+    """Load the direct solver's library once, so that no level pays for finding it."""
+    import scipy.sparse as sp
+
+    from streamer.linalg import factorize, pardiso_available
+
+    if pardiso_available():
+        factorize(sp.eye(10, format="csr"), "pardiso")
+
+
 def fastest_within(rows: list[dict], tolerance: float) -> dict | None:
     """The row of least wall time whose |c_D − ref| ≤ ``tolerance`` (None if there is none)."""
     ok = [r for r in rows if abs(r["error"]) <= tolerance]
@@ -129,15 +174,19 @@ def fastest_within(rows: list[dict], tolerance: float) -> dict | None:
 
 
 def run(python: str = sys.executable, tolerance: float = 2e-4) -> dict:
+    _warm_up()
     mine = ours()
+    mine_fsi = ours_fsi()
     theirs = ngsolve(python)
-    best_ours = fastest_within(mine, tolerance)
-    best_theirs = fastest_within(theirs.get("rows", []), tolerance)
-    ratio = (best_ours["wall_s"] / best_theirs["wall_s"]) if best_ours and best_theirs else None
+    best = {"ours": fastest_within(mine, tolerance), "ours_fsi": fastest_within(mine_fsi, tolerance),
+            "ngsolve": fastest_within(theirs.get("rows", []), tolerance)}
+
+    def ratio(key):
+        return best[key]["wall_s"] / best["ngsolve"]["wall_s"] if best[key] and best["ngsolve"] else None
     return {"case": "Schäfer–Turek 2D-1, Re = 20", "c_D_reference": CD_REF, "tolerance": tolerance,
-            "ours": mine, "ngsolve": theirs, "fastest_within_tolerance": {"ours": best_ours,
-                                                                           "ngsolve": best_theirs},
-            "wall_time_ratio_ours_over_ngsolve": ratio,
+            "ours": mine, "ours_fsi": mine_fsi, "ngsolve": theirs, "fastest_within_tolerance": best,
+            "wall_time_ratio_ours_over_ngsolve": ratio("ours"),
+            "wall_time_ratio_fsi_machinery_over_ngsolve": ratio("ours_fsi"),
             "machine": {"cpus": os.cpu_count(), "load_average_1min": os.getloadavg()[0]}}
 
 
@@ -158,8 +207,9 @@ def main(argv=None) -> None:
     write_json(out / "bench_ngsolve.json", d)
     f = d["fastest_within_tolerance"]
     say = lambda r: "none reaches it" if r is None else f"{r['wall_s']:.2f} s ({r['unknowns']} unknowns, {r['elements']})"  # noqa: E731
-    print(f"|c_D - ref| <= {a.tolerance:g}: ours {say(f['ours'])}; NGSolve "
-          f"{d['ngsolve'].get('error') or say(f['ngsolve'])}; ratio {d['wall_time_ratio_ours_over_ngsolve']}")
+    print(f"|c_D - ref| <= {a.tolerance:g}: ours {say(f['ours'])}; ours, FSI machinery {say(f['ours_fsi'])}; "
+          f"NGSolve {d['ngsolve'].get('error') or say(f['ngsolve'])}; ratios "
+          f"{d['wall_time_ratio_ours_over_ngsolve']}, {d['wall_time_ratio_fsi_machinery_over_ngsolve']}")
     print(f"-> {out / 'bench_ngsolve.json'}")
 
 
