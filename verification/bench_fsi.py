@@ -1,7 +1,8 @@
 """Benchmark: where the time of an FSI time step goes (Turek–Hron FSI3 and the standard streamer).
 
     python -m verification.bench_fsi [--case fsi3|standard] [--level quick|documented]
-                                      [--steps 40] [--out lessons/verification/generated/bench]
+                                      [--steps 40] [--from RUN_DIR] [--newton cost|ratio|fresh]
+                                      [--out lessons/verification/generated/bench]
 
 Starts from the steady flow past the rigid body at full inflow (no ramp), so that every step is
 a developed-flow step, and times ``--steps`` BDF2 steps: residual and Jacobian assembly,
@@ -9,7 +10,16 @@ factorisations, back-solves, Newton iterations, observers' diagnostics (forces, 
 seconds of wall time per simulated second. Writes ``bench_fsi_<case>_<level>.json``. The mesh
 motion is part of the monolithic system: it has no separate cost. Timings are measurements of
 this machine (with whatever else runs on it: the JSON records the load average), not assertions.
+
+``--from RUN_DIR`` starts instead from the checkpoint of a ``streamer run`` of the same case and
+level (for example a saturated limit cycle, whose steps take more Newton iterations than the
+first steps after the steady start) and writes ``bench_fsi_<case>_<level>_from_checkpoint.json``.
+``--newton`` picks the factorisation-reuse rule of the Newton solver: ``cost`` (the default of
+every run: chord steps while they are measured to be cheaper), ``ratio`` (a fresh Jacobian after
+any step that contracts by less than 10×) or ``fresh`` (a fresh Jacobian at every iteration);
+a rule other than ``cost`` is added to the file name.
 """
+
 
 from __future__ import annotations
 
@@ -39,25 +49,52 @@ LEVELS = {
 }
 
 
-def run(case: str = "fsi3", level: str = "quick", steps: int = 40) -> dict:
+#: the Newton solver's reuse rules compared by ``--newton``
+NEWTON_RULES = {"cost": {}, "ratio": {"policy": "ratio", "reuse_ratio": 0.1}, "fresh": {"reuse": False}}
+
+def run(case: str = "fsi3", level: str = "quick", steps: int = 40, start_from: str | None = None,
+        newton_rule: str = "cost") -> dict:
     spec = LEVELS[case]
-    sets = dict(spec[level]) | {"boundaries.inlet.ramp": 0.0, "numerics.fsi.start": "steady"}
+    sets = dict(spec[level])
+    if start_from is None:
+        sets |= {"boundaries.inlet.ramp": 0.0, "numerics.fsi.start": "steady"}
     sc = load_scene(spec["scene"], [f"{k}={v}" for k, v in sets.items()])
+    if start_from is not None:
+        from streamer.observers import load_checkpoint
+        from streamer.fsi_model import scene_fingerprint
+
+        ckpt = Path(start_from) / "checkpoint.npz"
+        if not ckpt.exists():
+            raise SystemExit(f"bench_fsi: --from {start_from!r} holds no checkpoint.npz; expected the "
+                             f"folder of a `streamer run {spec['scene']}` at the {level} level")
+        saved, fingerprint, _ = load_checkpoint(start_from)
+        summary = Path(start_from) / "summary.json"
+        if fingerprint != scene_fingerprint(sc) and summary.exists():
+            # a checkpoint of an older version of the code: its folder's scene, fingerprinted now
+            import json
+
+            from streamer.scene import scene_from_dict
+
+            fingerprint = scene_fingerprint(scene_from_dict(json.loads(summary.read_text())["scene"]))
+        if fingerprint != scene_fingerprint(sc):
+            raise SystemExit(f"bench_fsi: --from {start_from!r} was written by another scene, mesh or "
+                             f"physics than {spec['scene']!r} at the {level} level ({LEVELS[case][level]})")
     t0 = time.perf_counter()
     model = build_fsi_model(sc)
     t_build = time.perf_counter() - t0
     t0 = time.perf_counter()
-    state = model.initial_state()
+    state = model.initial_state() if start_from is None else saved
     t_init = time.perf_counter() - t0
     pr = model.problem
     for k in ("residual", "jacobian", "residual_calls", "jacobian_calls"):
         pr.timings[k] = 0
-    nw = NewtonSolver(sc.numerics.linear_solver, tol=sc.numerics.newton_tol)
+    nw = NewtonSolver(sc.numerics.linear_solver, tol=sc.numerics.newton_tol, **NEWTON_RULES[newton_rule])
     dt = sc.numerics.dt
     t_diag = 0.0
     t0 = time.perf_counter()
     n = 0
-    for state in time_steps(pr, state, steps * dt, dt, newton=nw):
+    t_start = state.t
+    for state in time_steps(pr, state, t_start + steps * dt, dt, newton=nw):
         t1 = time.perf_counter()
         r0 = pr.timings["residual"]
         model.sample(state)
@@ -69,6 +106,8 @@ def run(case: str = "fsi3", level: str = "quick", steps: int = 40) -> dict:
     per_step = wall / n
     return {
         "case": case, "level": level, "scene": sc.name, "dt_s": dt, "steps": n,
+        "newton_rule": newton_rule,
+        "start": "steady flow, full inflow" if start_from is None else f"checkpoint at t = {t_start:g} s of {start_from}",
         "unknowns": int(pr.free.size), "elements": int(model.mesh.nelements),
         "wall_s": {"build": t_build, "initial_steady_flow": t_init, "steps_total": wall,
                    "per_step": per_step,
@@ -93,10 +132,17 @@ def main(argv=None) -> None:
     ap.add_argument("--case", choices=sorted(LEVELS), default="fsi3")
     ap.add_argument("--level", choices=("quick", "documented"), default="quick")
     ap.add_argument("--steps", type=int, default=40)
+    ap.add_argument("--from", dest="start_from", default=None, metavar="RUN_DIR",
+                    help="start from this run folder's checkpoint (same case and level)")
+    ap.add_argument("--newton", choices=sorted(NEWTON_RULES), default="cost",
+                    help="the Newton solver's factorisation-reuse rule")
     ap.add_argument("--out", default="lessons/verification/generated/bench")
     a = ap.parse_args(argv)
-    res = run(a.case, a.level, a.steps)
-    path = Path(a.out) / f"bench_fsi_{a.case}_{a.level}.json"
+    if a.steps < 1:
+        ap.error(f"--steps {a.steps}: must be at least 1")
+    res = run(a.case, a.level, a.steps, a.start_from, a.newton)
+    suffix = ("" if a.start_from is None else "_from_checkpoint") + ("" if a.newton == "cost" else f"_{a.newton}")
+    path = Path(a.out) / f"bench_fsi_{a.case}_{a.level}{suffix}.json"
     write_json(path, res)
     w = res["wall_s"]
     print(f"{res['scene']} ({a.level}): {res['unknowns']} unknowns, {w['per_step']:.3f} s per step, "
