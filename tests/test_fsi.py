@@ -221,3 +221,28 @@ def test_det_f_guard_stops_before_inversion(th_coarse):
     assert "det F" in msg and "element" in msg and "(x, y)" in msg and "t = 0 s" in msg
     assert "mesh-motion extension" in msg or "solid is compressed" in msg
     assert e.value.state.t == 0.0  # the last good state is kept
+
+
+def test_predictor_is_exact_for_a_quadratic_path_and_falls_back_to_linear():
+    """x(t) = a + b t + c t²: with its slope at t_n the predictor lands on x(t_n + Δt) exactly
+    (any steps); without a slope (a resumed old checkpoint) it extrapolates linearly."""
+    from streamer.solvers.stepping import predict
+
+    a, b, c = np.array([1.0, -2.0]), np.array([0.5, 3.0]), np.array([-4.0, 7.0])
+    x = lambda t: a + b * t + c * t * t  # noqa: E731
+    t_prev, t_n, dt = 0.3, 0.35, 0.08
+    st = State(t_n, x(t_n), t_n - t_prev, 5, (t_prev, x(t_prev)))
+    st.hist = {"c0": 2.0, "xh": (b + 2 * c * t_n) - 2.0 * x(t_n)}  # c0 x + xh = the slope
+    np.testing.assert_allclose(predict(st, dt), x(t_n + dt), rtol=0, atol=1e-12)
+    st.hist = None
+    lin = x(t_n) + (x(t_n) - x(t_prev)) * dt / (t_n - t_prev)
+    np.testing.assert_allclose(predict(st, dt), lin, rtol=0, atol=1e-12)
+    assert np.abs(lin - x(t_n + dt)).max() > 1e-3  # the linear guess is not exact here
+
+
+def test_a_checkpointed_state_keeps_its_slope():
+    st = State(0.2, np.arange(3.0), 0.01, 4, (0.19, np.zeros(3)))
+    st.hist = {"c0": 150.0, "xh": np.array([1.0, -1.0, 2.0])}
+    back = State.from_arrays(st.to_arrays())
+    slope = lambda s: s.hist["c0"] * s.x + s.hist["xh"]  # noqa: E731
+    np.testing.assert_array_equal(slope(back), slope(st))

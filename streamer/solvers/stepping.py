@@ -30,7 +30,7 @@ from .newton import NewtonSolver
 
 log = logging.getLogger(__name__)
 
-__all__ = ["State", "StepFailure", "bdf_weights", "time_steps", "advance"]
+__all__ = ["State", "StepFailure", "bdf_weights", "predict", "time_steps", "advance"]
 
 
 @dataclass
@@ -55,7 +55,8 @@ class State:
     def copy(self) -> "State":
         return State(self.t, self.x.copy(), self.dt, self.step,
                      None if self.previous is None else (self.previous[0], self.previous[1].copy()),
-                     copy.deepcopy(self.info), aux={k: v.copy() for k, v in self.aux.items()})
+                     copy.deepcopy(self.info), hist=None if self.hist is None else dict(self.hist),
+                     aux={k: v.copy() for k, v in self.aux.items()})
 
     def to_arrays(self, prefix: str = "") -> dict[str, np.ndarray]:
         """Plain arrays for a checkpoint (``np.savez``)."""
@@ -63,6 +64,8 @@ class State:
         if self.previous is not None:
             out["t_prev"] = np.array(self.previous[0])
             out["x_prev"] = self.previous[1]
+        if self.hist is not None and "xh" in self.hist:  # the time derivative, for the predictor
+            out["xdot"] = self.hist["c0"] * self.x + self.hist["xh"]
         out = {prefix + k: v for k, v in out.items()}
         if self.aux:
             out[prefix + "aux_names"] = np.array(sorted(self.aux))
@@ -75,6 +78,8 @@ class State:
         p = prefix
         prev = (float(a[p + "t_prev"]), np.array(a[p + "x_prev"])) if p + "x_prev" in a else None
         out = cls(float(a[p + "t"]), np.array(a[p + "x"]), float(a[p + "dt"]), int(a[p + "step"]), prev)
+        if p + "xdot" in a:  # c0 x + xh = ∂_t x at this state: all that the weights are used for
+            out.hist = {"c0": 0.0, "xh": np.array(a[p + "xdot"])}
         if p + "aux_names" in a:
             out.aux = {str(n): cls.from_arrays(a, f"{p}aux.{n}.") for n in a[p + "aux_names"]}
         return out
@@ -101,15 +106,29 @@ def bdf_weights(state: State, dt: float, scheme: str = "bdf2") -> tuple[float, n
     return c0, xh
 
 
+def predict(state: State, dt: float) -> np.ndarray:
+    """Newton's initial guess for x(t + dt): the quadratic through x_{n−1} and x_n with the slope
+    ∂_t x_n of the step that made x_n (its BDF weights, ``state.hist``); error O(Δt³), against
+    O(Δt²) for the linear extrapolation through x_{n−1} and x_n that is used when the slope is
+    not known. For equal steps it is x_{n−1} + 2 Δt ∂_t x_n. The first step starts from x_n."""
+    if state.previous is None:
+        return state.x
+    t_prev, x_prev = state.previous
+    h = state.t - t_prev
+    if state.hist is None or "xh" not in state.hist:
+        return state.x + (state.x - x_prev) * (dt / h)
+    xdot = state.hist["c0"] * state.x + state.hist["xh"]
+    curvature = (x_prev - state.x + h * xdot) / (h * h)
+    return state.x + dt * xdot + (dt * dt) * curvature
+
+
 def advance(problem, state: State, dt: float, newton: NewtonSolver, scheme: str = "bdf2"
             ) -> tuple[State | None, dict]:
     """One implicit step of size ``dt``; returns (new state or None, record)."""
     t_new = state.t + dt
     c0, xh = bdf_weights(state, dt, scheme)
     hist = {"c0": c0, "xh": xh}
-    guess = state.x if state.previous is None else state.x + (state.x - state.previous[1]) * (
-        dt / (state.t - state.previous[0]))  # linear extrapolation
-    guess = problem.apply_dirichlet(guess, t_new)
+    guess = problem.apply_dirichlet(predict(state, dt), t_new)
 
     def fun(x, jac):
         return problem.residual_and_jacobian(x, t_new, hist, jacobian=jac)
