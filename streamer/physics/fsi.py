@@ -27,10 +27,12 @@ Navier–Stokes problem. ``fluid=None`` gives the pure structure problem (Turek�
 
 **Jacobian.** The residual is written as pointwise coefficients that multiply the test functions'
 values and gradients. Their derivatives with respect to the trial fields' values and gradients
-are computed by complex-step differentiation (Squire & Trapp 1998), which has no subtractive
-cancellation: with h = 1e-30 the derivative is exact to round-off. The element matrices then
-follow from the chain rule with the shape functions, so the Newton matrix is the exact Jacobian of
-the discrete residual (Taylor test in the suite).
+are written out by hand for the fluid (:func:`fluid_derivatives`) and computed by complex-step
+differentiation (Squire & Trapp 1998) for the solid; complex steps have no subtractive
+cancellation (with h = 1e-30 the derivative is exact to round-off), so they are also the
+reference the hand-written ones are tested against. The element matrices then follow from the
+chain rule with the shape functions (batched matrix products), so the Newton matrix is the exact
+Jacobian of the discrete residual (Taylor test in the suite).
 
 **Time.** Variable-step BDF2 (BDF1 on the first step) for ∂_t v and ∂_t u alike: A-stable,
 second order, and — unlike plain Crank–Nicolson — free of the slow drift in long FSI runs
