@@ -317,7 +317,6 @@ class _Group:
     inputs: list[tuple[int, int]] = field(default_factory=list)  # (field, α) the coefficients depend on
     couplings: dict = field(default_factory=dict)  # (tf, f) -> list of (α, β) structural non-zeros
     row_mask: dict = field(default_factory=dict)  # test field -> (6, nel) 0/1 mask of kept rows
-    masked: dict = field(default_factory=dict)  # test field -> shape functions × row mask (cache)
     test_T: dict = field(default_factory=dict)  # (test field, α range) -> masked test functions, for matmul
     trial_T: dict = field(default_factory=dict)  # field -> (nel, nq, 3, nloc), for matmul
 
@@ -498,10 +497,8 @@ class FSIProblem:
     def _test_phi(self, g: _Group, tf: int) -> tuple[np.ndarray, np.ndarray]:
         """Test functions of field ``tf`` (rows that belong to another physics masked out)."""
         phi, dofs = self._field_phi(g, tf)
-        if tf in g.row_mask:
-            if tf not in g.masked:
-                g.masked[tf] = phi * g.row_mask[tf][None, :, :, None]
-            phi = g.masked[tf]
+        if tf in g.row_mask:  # built once per layout (``_test_layout`` caches), not kept
+            phi = phi * g.row_mask[tf][None, :, :, None]
         return phi, dofs
 
     def _H(self, g: _Group, hist: dict | None, t: float | None = None) -> dict:
@@ -659,7 +656,7 @@ class FSIProblem:
                 rows, vals = [], []
                 nel, nq = g.dx.shape
                 for tf in range(len(self.fields)):
-                    _, dofs = self._test_phi(g, tf)
+                    _, dofs = self._field_phi(g, tf)
                     test = self._test_layout(g, tf, slice(0, 3))  # (nel, a, (q, s))
                     weighted = (Rq[tf] * g.dx).transpose(1, 2, 0).reshape(nel, 3 * nq, 1)
                     vals.append(np.matmul(test, weighted).T.ravel())  # (a, e) order, as dofs
