@@ -86,16 +86,22 @@ for maxh, hcyl, k in levels:
 '''
 
 
+def _mesh(f: float):
+    """The curved P2 mesh of our ladders at mesh factor f."""
+    from streamer.geometry import StreamerGeometry, build_mesh
+
+    return build_mesh(StreamerGeometry.schafer_turek(), interface_size=0.02 * f, biofilm_size=0.02 * f,
+                      far_size=0.08 * f, wake_size=0.04 * f, order=2, wake_half_width=0.1)
+
+
 def ours(factors=OUR_FACTORS) -> list[dict]:
     """Our ladder: one row per mesh factor f (c_D, its error, unknowns, wall time)."""
-    from streamer.geometry import StreamerGeometry, build_mesh
     from streamer.physics.flow import forces, solve_steady_ns
 
     rows = []
     for f in factors:
         t0 = time.perf_counter()
-        m = build_mesh(StreamerGeometry.schafer_turek(), interface_size=0.02 * f, biofilm_size=0.02 * f,
-                       far_size=0.08 * f, wake_size=0.04 * f, order=2, wake_half_width=0.1)
+        m = _mesh(f)
         sol = solve_steady_ns(m, 1.0, 1e-3, inlet=("parabolic", 0.2), walls="no-slip",
                               no_slip_boundaries=("head_surface",))
         drag, _ = forces(sol, "head_surface")
@@ -110,15 +116,13 @@ def ours_fsi(factors=OUR_FACTORS, tol: float = 1e-10) -> list[dict]:
     """Our ladder on the FSI step's machinery (rigid body, steady): one row per mesh factor f."""
     import numpy as np
 
-    from streamer.geometry import StreamerGeometry, build_mesh
     from streamer.physics.fsi import FluidModel, FSIProblem, InletProfile
     from streamer.solvers.newton import NewtonSolver
 
     rows = []
     for f in factors:
         t0 = time.perf_counter()
-        m = build_mesh(StreamerGeometry.schafer_turek(), interface_size=0.02 * f, biofilm_size=0.02 * f,
-                       far_size=0.08 * f, wake_size=0.04 * f, order=2, wake_half_width=0.1)
+        m = _mesh(f)
         pr = FSIProblem(m, FluidModel(1.0, 1e-3), None, InletProfile("parabolic", 0.2), walls="no-slip",
                         body_boundaries=("head_surface",))
         pr.static = True
