@@ -18,6 +18,7 @@ times long enough for the quasi-steady state (hours).
 from __future__ import annotations
 
 import json
+import math
 import logging
 import time
 from pathlib import Path
@@ -50,6 +51,34 @@ def streamer_case(preset: str):
     return Case("moving", "standard", tuple(_sets(p["fsi"])), tuple(_sets(p["transport"])),
                 fsi_end=p["fsi_end"], record_window=p["record_window"], replay_end=p["replay_end"],
                 label=f"standard ({preset})")
+
+
+#: the mesh sizes a mesh level scales (FSI and transport alike; the wake lengths stay)
+SCALED_SIZES = ("interface_size", "biofilm_size", "wake_size", "far_size")
+
+
+def mesh_level_case(factor: float):
+    """The full preset's streamer case with every mesh size of both meshes (FSI and transport)
+    multiplied by ``factor`` (1: the full preset itself, read back from its cache; √2 and 2: the
+    coarser levels of the mesh refinement study, :mod:`verification.stage4b_refinement`).
+    Times (Δt, FSI end, record window, replay end) are the full preset's."""
+    from streamer.scene import load_scene
+    from streamer.sweep import Case
+
+    if not (factor >= 1 and math.isfinite(factor)):
+        raise ValueError(f"mesh level factor = {factor!r} is not allowed: expected a finite "
+                         "number >= 1 (1 is the full preset's mesh, larger is coarser)")
+    base = streamer_case("full")
+    if factor == 1:
+        return base
+    numerics = load_scene(base.scene, list(base.sets)).to_dict()["numerics"]
+    sets = [f"numerics.{group}.{k}={numerics[group][k] * factor!r}"
+            for group in ("mesh", "transport_mesh") for k in SCALED_SIZES]
+    fsi = tuple(s for s in sets if s.startswith("numerics.mesh."))
+    transport = tuple(s for s in sets if s.startswith("numerics.transport_mesh."))
+    return Case(base.kind, base.scene, base.sets + fsi, base.replay_sets + transport,
+                fsi_end=base.fsi_end, record_window=base.record_window, replay_end=base.replay_end,
+                label=f"standard (full preset, meshes x {factor:.4g})")
 
 
 def streamer_runs(out: Path, preset: str, quiet: bool = True) -> dict:
