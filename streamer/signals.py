@@ -73,7 +73,9 @@ def periodic_stats(t, y, periods: int = 1, rel_prominence: float = 0.2) -> dict:
         return out
     n = min(periods, tm.size - 1)
     t_from, t_to = tm[-1 - n], tm[-1]
-    sel = (t >= t_from) & (t <= t_to)
+    # a crest exactly on a sample is a maximum time only to round-off: keep it in the window
+    tol = 1e-9 * (t_to - t_from)
+    sel = (t >= t_from - tol) & (t <= t_to + tol)
     ys = y[sel]
     # a limit cycle: the last two periods agree in length (2 %) and in range (5 %)
     periodic = False

@@ -1,4 +1,5 @@
-"""verification.stage4b_refinement on synthetic replay folders with a known second-order Δt error."""
+"""verification.stage4b_refinement on synthetic replay folders with a known second-order Δt (or
+mesh-size) error."""
 
 import csv
 import json
@@ -18,19 +19,38 @@ def _exact(dt):
             "Sh": S_STAR - 3e6 * dt**2, "tail": TAIL_STAR - 5e6 * dt**2}
 
 
-def _level(path, n):
+def _mesh_exact(h):
+    """Second-order in the FSI interface size h [m], static values included."""
+    x = (h / 2e-5) ** 2
+    return {"f": F_STAR - 2.0 * x, "A": A_STAR - 1e-6 * x, "Sh": S_STAR + 0.8 * x,
+            "tail": TAIL_STAR - 0.1 * x, "Sh0": SH0 + 0.7 * x, "tail0": TAIL0 - 0.12 * x}
+
+
+def _meshes(h):
+    """Both meshes scaled with h (the transport's four times finer), the wake lengths kept."""
+    f = h / 2e-5
+    return {"mesh": {"size": 2e-6, "interface_size": h, "biofilm_size": h, "wake_size": 2 * h,
+                     "wake_length": 3e-3, "far_size": 7.5 * h},
+            "transport_mesh": {"interface_size": 5e-6 * f, "biofilm_size": 6.67e-6 * f,
+                               "wake_size": 2e-5 * f, "wake_length": 1.5e-3, "far_size": 1e-4 * f}}
+
+
+def _level(path, n, h=None):
     """A replay folder whose step is T/n exactly (as the replay's) with f(Δt) = F* − c Δt²:
     Δt solved by fixed point; the tip is A cos(2π f t), so its crests and troughs are samples
-    (n even) and the sampled extremes are exact; Sh relaxes from the static value in 5 ms."""
+    (n even) and the sampled extremes are exact; Sh relaxes from the static value in 5 ms.
+    With ``h``: the values are :func:`_mesh_exact`'s instead (Δt = T/n for that level's f)."""
+    exact = _exact if h is None else (lambda dt: _mesh_exact(h))
     dt = 1.0 / (n * F_STAR)
     for _ in range(50):
-        dt = 1.0 / (n * _exact(dt)["f"])
-    e = _exact(dt)
+        dt = 1.0 / (n * exact(dt)["f"])
+    e = exact(dt)
+    sh0, tail0 = e.get("Sh0", SH0), e.get("tail0", TAIL0)
     t = dt * np.arange(20 * n + 1)  # 20 periods
     relax = np.exp(-t / 5e-3)
     w = 2 * np.pi * e["f"]
     cols = {"t": t, "tip_uy": e["A"] * np.cos(w * t), "tip_vy": -w * e["A"] * np.sin(w * t),
-            "Sh_mean": e["Sh"] + (SH0 - e["Sh"]) * relax, "Sh_tail": e["tail"] + (TAIL0 - e["tail"]) * relax,
+            "Sh_mean": e["Sh"] + (sh0 - e["Sh"]) * relax, "Sh_tail": e["tail"] + (tail0 - e["tail"]) * relax,
             "Sh_head": 120.0 + 0 * t, "wall_s": 1.0 + 0.2 * np.arange(t.size)}
     path.mkdir(parents=True)
     with open(path / "series.csv", "w", newline="") as fh:
@@ -39,7 +59,8 @@ def _level(path, n):
         for k in range(t.size):
             wr.writerow([cols[c][k] for c in cols])
     scene = {"physics": {"transport": "replay"},
-             "numerics": {"time": {"dt": dt}, "replay": {"source": str(path / "no-fsi-here")}}}
+             "numerics": {"time": {"dt": dt}, "replay": {"source": str(path / "no-fsi-here")},
+                          **({} if h is None else _meshes(h))}}
     results = {"command": f"streamer run standard --set numerics.time.dt={dt:g}",
                "replay": {"dt_s": dt, "phases": n, "period_s": n * dt,
                           "periodicity_defect": {"u": 1e-3, "v": 2e-3, "tip_vy_periodic": True}}}
@@ -142,3 +163,71 @@ def test_the_fsi_run_of_a_level_is_read_from_its_replay_source(tmp_path):
     assert row["fsi"]["wall_s"] == 9.0 + 3.0 + 1.5 and row["fsi"]["t_end"] == 0.3 and row["fsi"]["steps"] == 6
     text = ref.markdown({"levels": [row], "bands": {}, "working_uncertainty": {}, "formal_order": 2.0})
     assert "| 0.3 | 14 | " in text and "FSI: `streamer run standard --resume x`" in text
+
+
+H_LEVELS = (2e-5, 2e-5 * 2**0.5, 4e-5)
+
+
+def _mesh_levels(tmp_path, dt_of=None):
+    """Three mesh levels. Each keeps n = 28 phases, so its series' step is T(h)/28; the scenes'
+    nominal Δt (what the study compares) is set to one value (``dt_of``: per level instead)."""
+    out = []
+    for h in H_LEVELS:
+        p, dt, e = _level(tmp_path / f"h{h:.3g}", 28, h=h)
+        s = json.loads((p / "summary.json").read_text())
+        s["scene"]["numerics"]["time"]["dt"] = 2e-4 if dt_of is None else dt_of(h)
+        s["unknowns"] = {"fsi": round(4e-6 / h**2), "concentration": round(1e-6 / h**2)}
+        (p / "summary.json").write_text(json.dumps(s))
+        out.append((p, h, e))
+    return out
+
+
+def test_mesh_levels_give_order_two_and_static_values_too(tmp_path):
+    levels = _mesh_levels(tmp_path)
+    res = ref.study([p for p, _, _ in levels], working_dt=None, by="mesh")
+    assert res["by"] == "mesh" and res["working_dt"] == pytest.approx(2e-5)
+    assert set(res["bands"]) == set(ref.KINDS["mesh"].quantities) >= {"Sh_mean_0", "Sh_tail_0"}
+    limit = {"Sh_mean": S_STAR, "Sh_tail": TAIL_STAR, "tip_frequency": F_STAR, "tip_amplitude": A_STAR,
+             "Sh_mean_0": SH0, "Sh_tail_0": TAIL0}
+    for q, want in limit.items():
+        b = res["bands"][q]
+        assert abs(b["finest"]["p"] - 2.0) < 0.15, (q, b["finest"]["p"])
+        assert b["status"] == "asymptotic", (q, b["reasons"])
+        assert abs(b["value"] - want) <= b["absolute"], q
+        assert res["working_uncertainty"][q]["value"] == pytest.approx(b["value"])
+    text = ref.markdown(res, "python -m verification.stage4b_refinement --by mesh a b c")
+    assert "under mesh refinement" in text and "| 20 / 5 | 10000 / 2500 |" in text
+    assert "the working mesh, h = 20 µm" in text and "h = 28.28 µm, transport" in text
+
+
+def test_mesh_levels_that_differ_otherwise_are_refused(tmp_path, capsys):
+    levels = _mesh_levels(tmp_path)
+    folders = [str(p) for p, _, _ in levels]
+    s = json.loads((levels[1][0] / "summary.json").read_text())
+    s["scene"]["numerics"]["transport_mesh"]["interface_size"] *= 1.1  # not the common factor
+    (levels[1][0] / "summary.json").write_text(json.dumps(s))
+    out = tmp_path / "out"
+    with pytest.raises(SystemExit) as exc:
+        ref.main(["--by", "mesh", *folders, "--out", str(out)])
+    err = capsys.readouterr().err
+    assert exc.value.code == 2 and "numerics.transport_mesh.interface_size" in err and "scaled by one factor" in err
+    levels = _mesh_levels(tmp_path / "b", dt_of=lambda h: 2e-4 * h / 2e-5)
+    with pytest.raises(SystemExit) as exc:
+        ref.main(["--by", "mesh", *[str(p) for p, _, _ in levels], "--out", str(out)])
+    assert exc.value.code == 2 and "expected one time step" in capsys.readouterr().err
+    # a time-step study refuses folders whose meshes differ
+    with pytest.raises(SystemExit) as exc:
+        ref.main([*[str(p) for p, _, _ in levels], "--out", str(out)])
+    assert exc.value.code == 2 and "their meshes differ" in capsys.readouterr().err
+    for bad in (["--levels", "2", "--by", "mesh"], ["--levels", "3"], ["--levels", "3", "--by", "mesh", folders[0]], []):
+        with pytest.raises(SystemExit) as exc:
+            ref.main([*bad, "--out", str(out)])
+        assert exc.value.code == 2 and "--levels" in capsys.readouterr().err
+    assert not out.exists()
+
+
+def test_mesh_study_files_are_named_for_the_mesh(tmp_path):
+    levels = _mesh_levels(tmp_path)
+    out = tmp_path / "out"
+    assert ref.main(["--by", "mesh", *[str(p) for p, _, _ in levels], "--out", str(out)]) == 0
+    assert {p.name for p in out.iterdir()} == {"stage4b_h.json", "stage4b_h.md", "stage4b_h.png"}

@@ -1,7 +1,23 @@
-"""Stage 4b: time-step refinement of the moving streamer's Sherwood numbers, with the GCI.
+"""Stage 4b: time-step and mesh refinement of the moving streamer's Sherwood numbers, with the GCI.
 
     python -m verification.stage4b_refinement REPLAY_RUN REPLAY_RUN REPLAY_RUN [...]
         [--out lessons/verification/generated/stage4b_dt] [--working-dt 2e-4]
+    python -m verification.stage4b_refinement --by mesh --levels 3 [--cache DIR]
+        [--out lessons/verification/generated/stage4b_h]
+    python -m verification.stage4b_refinement --by mesh REPLAY_RUN REPLAY_RUN REPLAY_RUN [...]
+
+**Mesh levels** (``--by mesh``): the levels differ only in their meshes, both scaled together —
+every size of the FSI mesh (``numerics.mesh``) and of the transport mesh
+(``numerics.transport_mesh``) by one factor, the wake lengths and every time kept (the study
+checks this and refuses folders that differ otherwise). The refinement parameter is the FSI
+mesh's ``interface_size``; the formal order is 2 (stage 4a's mesh order; P2 concentration and
+the Taylor–Hood velocity). ``--levels K`` runs (or reads back from ``--cache``, default
+``<out>/cases``) the full preset's case at the factors 1, √2, 2, … (K of them:
+:func:`verification.stage4b.mesh_level_case`; the full benchmark's cache serves level 1), and
+the static values Sh̄₀ and Sh̄_tail,0 are studied too (they change with the mesh). The
+uncertainty is reported at the finest level (the full preset's mesh) by the same rule.
+
+**Time-step levels** (the default, ``--by dt``):
 
 Each ``REPLAY_RUN`` is the folder of a ``physics.transport = "replay"`` run of the ``standard``
 scene (its ``summary.json`` and ``series.csv``), driven by the ``cycle.npz`` of an FSI run at
@@ -27,7 +43,7 @@ the uncertainty at ``--working-dt`` (the Δt of the 1 s replay) by stage 4a's ru
 that level's band) as a :class:`~verification.uncertainty.Uncertainty` time component.
 
 Writes ``stage4b_dt.json``, ``stage4b_dt.md`` (the tables the site page includes) and
-``stage4b_dt.png`` (each quantity against Δt) into ``--out``.
+``stage4b_dt.png`` (each quantity against Δt) into ``--out`` (``stage4b_h.*`` for mesh levels).
 """
 
 from __future__ import annotations
@@ -37,6 +53,7 @@ import json
 import math
 import shlex
 import sys
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -59,7 +76,41 @@ QUANTITIES = {
     "tip_frequency": ("tip frequency", "Hz", 1.0),
     "tip_amplitude": ("tip amplitude", "µm", 1e6),
 }
+#: the static values, which only the mesh changes
+STATIC_QUANTITIES = {"Sh_mean_0": ("Sh̄₀", "", 1.0), "Sh_tail_0": ("Sh̄_tail,0", "", 1.0)}
 DEFAULT_OUT = Path("lessons/verification/generated/stage4b_dt")
+
+
+@dataclass(frozen=True)
+class Refinement:
+    """What one kind of study refines: its scene key, its names and its files."""
+
+    key: tuple[str, str]  # (numerics group, entry) whose value is a level's parameter
+    symbol: str
+    unit: str
+    stem: str
+    title: str
+    formal_order: float
+    quantities: dict
+
+    def level(self, scene: dict) -> float:
+        group, entry = self.key
+        return float(scene["numerics"][group][entry])
+
+    @property
+    def name(self) -> str:
+        return f"numerics.{self.key[0]}.{self.key[1]}"
+
+
+KINDS = {
+    "dt": Refinement(("time", "dt"), "Δt", "s", "stage4b_dt", "time-step refinement", FORMAL_ORDER,
+                     QUANTITIES),
+    "mesh": Refinement(("mesh", "interface_size"), "h", "m", "stage4b_h",
+                       "mesh refinement (FSI and transport meshes scaled together)",
+                       _ORDERS["mesh"], {**STATIC_QUANTITIES, **QUANTITIES}),
+}
+#: the mesh groups a mesh level scales together
+MESH_GROUPS = ("mesh", "transport_mesh")
 
 
 class StudyError(ValueError):
@@ -74,8 +125,9 @@ def _summary(folder: Path) -> dict:
     return json.loads(p.read_text())
 
 
-def analyse_level(folder: Path) -> dict:
-    """The numbers of one replay (or coupled) run folder (module docstring)."""
+def analyse_level(folder: Path, by: str = "dt") -> dict:
+    """The numbers of one replay (or coupled) run folder (module docstring); ``level`` is the
+    parameter that ``by`` (a key of :data:`KINDS`) refines."""
     folder = Path(folder)
     summary = _summary(folder)
     scene = summary["scene"]
@@ -87,8 +139,10 @@ def analyse_level(folder: Path) -> dict:
     nb = numbers(folder)
     s = _series(folder)
     rep = res.get("replay", {})
-    row = {"folder": str(folder), "level": float(scene["numerics"]["time"]["dt"]),
-           "transport": transport, "t_end": nb["t_end"], "window_s": nb["window_s"],
+    row = {"folder": str(folder), "level": KINDS[by].level(scene),
+           "dt": float(scene["numerics"]["time"]["dt"]),
+           "meshes": {g: scene["numerics"][g] for g in MESH_GROUPS if g in scene["numerics"]},
+           "unknowns": summary.get("unknowns", {}), "transport": transport, "t_end": nb["t_end"], "window_s": nb["window_s"],
            "replay_dt": rep.get("dt_s"), "phases": rep.get("phases"), "period_s": rep.get("period_s"),
            "defect": {k: rep.get("periodicity_defect", {}).get(k) for k in ("u", "v")},
            "Sh_mean_0": nb["Sh_mean_0"], "Sh_tail_0": nb["Sh_tail_0"],
@@ -110,18 +164,51 @@ def analyse_level(folder: Path) -> dict:
     return row
 
 
-def assess(rows: list[dict]) -> dict:
+def assess(rows: list[dict], by: str = "dt") -> dict:
     """:func:`mesh_band` of each quantity over the levels, fine → coarse ({} below three levels)."""
     ok = sorted(rows, key=lambda r: r["level"])
     if len(ok) < 3:
         return {}
     h = [r["level"] for r in ok]
     out = {}
-    for q in QUANTITIES:
+    for q in KINDS[by].quantities:
         vals = [r[q] for r in ok]
         if all(v is not None and math.isfinite(v) for v in vals):
-            out[q] = mesh_band(h, vals, FORMAL_ORDER)
+            out[q] = mesh_band(h, vals, KINDS[by].formal_order)
     return out
+
+
+def _same_but_the_level(rows: list[dict], by: str) -> None:
+    """Refuse levels that differ in more than what ``by`` refines (module docstring): for time
+    steps the meshes must be equal; for meshes the time step, and every mesh size divided by the
+    level (the scaling), with the non-size entries (wake lengths, ...) equal."""
+    first = rows[0]
+    for r in rows[1:]:
+        if by == "dt":
+            if r["meshes"] != first["meshes"]:
+                raise StudyError(f"run folders {first['folder']!r} and {r['folder']!r} are not allowed "
+                                 "together in a time-step study: their meshes differ; expected the "
+                                 "same numerics.mesh and numerics.transport_mesh")
+            continue
+        if not math.isclose(r["dt"], first["dt"], rel_tol=1e-12):
+            raise StudyError(f"run folders {first['folder']!r} and {r['folder']!r} are not allowed "
+                             f"together in a mesh study: numerics.time.dt = {first['dt']!r} and "
+                             f"{r['dt']!r}; expected one time step")
+        for g in MESH_GROUPS:
+            a, b = first["meshes"].get(g, {}), r["meshes"].get(g, {})
+            for k in sorted(set(a) | set(b)):
+                va, vb = a.get(k), b.get(k)
+                if k.endswith("_size") and k != "size":
+                    same = (va is not None and vb is not None and
+                            math.isclose(va / first["level"], vb / r["level"], rel_tol=1e-9))
+                else:
+                    same = va == vb
+                if not same:
+                    raise StudyError(
+                        f"run folders {first['folder']!r} and {r['folder']!r} are not allowed "
+                        f"together in a mesh study: numerics.{g}.{k} = {va!r} and {vb!r} is not "
+                        f"the scaling of their numerics.mesh.interface_size ({first['level']!r}, "
+                        f"{r['level']!r}); expected every size of both meshes scaled by one factor")
 
 
 def working_uncertainty(rows: list[dict], bands: dict, working_dt: float) -> dict[str, Uncertainty]:
@@ -137,18 +224,22 @@ def working_uncertainty(rows: list[dict], bands: dict, working_dt: float) -> dic
     return out
 
 
-def study(folders: list[Path], working_dt: float = QUICK_DT) -> dict:
-    """Every level, every band and the uncertainty at ``working_dt`` (JSON-friendly)."""
-    rows = sorted((analyse_level(f) for f in folders), key=lambda r: -r["level"])
+def study(folders: list[Path], working_dt: float | None = QUICK_DT, by: str = "dt") -> dict:
+    """Every level, every band and the uncertainty at the level ``working_dt`` (a Δt, or an FSI
+    interface size for ``by = "mesh"``; None: the finest level) (JSON-friendly)."""
+    kind = KINDS[by]
+    rows = sorted((analyse_level(f, by) for f in folders), key=lambda r: -r["level"])
     levels = [r["level"] for r in rows]
     if len(set(levels)) != len(levels):
-        raise StudyError(f"run folders are not allowed: two have the same numerics.time.dt ({levels}); "
-                         "expected one run per time-step level")
-    bands = assess(rows)
-    u = working_uncertainty(rows, bands, working_dt)
-    return {"formal_order": FORMAL_ORDER, "working_dt": working_dt, "levels": rows,
+        raise StudyError(f"run folders are not allowed: two have the same {kind.name} ({levels}); "
+                         f"expected one run per {kind.title.split()[0]} level")
+    _same_but_the_level(rows, by)
+    bands = assess(rows, by)
+    working = min(levels) if working_dt is None else working_dt
+    u = working_uncertainty(rows, bands, working)
+    return {"by": by, "formal_order": kind.formal_order, "working_dt": working, "levels": rows,
             "bands": {q: b.as_dict() for q, b in bands.items()},
-            "gci_table": gci_table({QUANTITIES[q][0]: b.finest for q, b in bands.items()}) if bands else "",
+            "gci_table": gci_table({kind.quantities[q][0]: b.finest for q, b in bands.items()}) if bands else "",
             "working_uncertainty": {q: x.as_dict() for q, x in u.items()}}
 
 
@@ -156,18 +247,38 @@ def _g(v, fmt: str, f: float = 1.0) -> str:
     return "—" if v is None or not math.isfinite(v) else format(f * v, fmt)
 
 
+def _level_text(r: dict, by: str) -> str:
+    """A level as the table's first column: Δt [s], or the FSI / transport interface sizes [µm]."""
+    if by == "dt":
+        return f"{r['level']:g}"
+    t = r["meshes"].get("transport_mesh", {}).get("interface_size")
+    return f"{1e6 * r['level']:.4g} / {_g(t, '.4g', 1e6)}"
+
+
 def markdown(res: dict, command: str = "") -> str:
+    by = res.get("by", "dt")
+    kind = KINDS[by]
     rows = res["levels"]
+    if by == "dt":
+        what = ("the whole chain at each Δt: FSI from the static state with the kick, its last period "
+                "recorded, then the transport replayed for the run's time")
+        first = "Δt [s]"
+    else:
+        what = ("the whole chain on each mesh pair, at one Δt: FSI from the static state with the kick, "
+                "its last period recorded, then the transport replayed for the run's time; every size of "
+                "both meshes scaled by one factor")
+        first = "h FSI / transport on Γ [µm] | unknowns FSI / c"
     lines = [f"<!-- generated by {command or 'python -m verification.stage4b_refinement'} -->", "",
-             "**The moving streamer under time-step refinement** (the whole chain at each Δt: FSI from "
-             "the static state with the kick, its last period recorded, then the transport replayed "
-             "for the run's time; Sh̄ and Sh̄_tail averaged over the last tip period; enhancements "
-             "in percentage points of the static values; periodicity defect of the recording: "
-             "largest |x(t) − x(t − T)| / largest |x| for the displacement u and the velocity v; wall "
-             "times on a shared 2-core machine; FSI end: where the recording ends)", "",
-             "| Δt [s] | replay Δt [µs] (phases) | T [ms] | defect u / v | tip f [Hz] | tip A [µm] | "
-             "Sh̄ | Sh̄_tail | ΔSh̄ [pp] | ΔSh̄_tail [pp] | FSI end [s] | FSI wall [s] | replay wall [s] |",
-             "|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
+             f"**The moving streamer under {kind.title}** ({what}; Sh̄ and Sh̄_tail averaged over the "
+             "last tip period; enhancements in percentage points of the static values; periodicity "
+             "defect of the recording: largest |x(t) − x(t − T)| / largest |x| for the displacement u "
+             "and the velocity v; wall times on a shared 2-core machine; FSI end: where the recording "
+             "ends)", ""]
+    static_cols = "" if by == "dt" else "Sh̄₀ | Sh̄_tail,0 | "
+    head = (f"| {first} | replay Δt [µs] (phases) | T [ms] | defect u / v | tip f [Hz] | tip A [µm] | "
+            f"{static_cols}Sh̄ | Sh̄_tail | ΔSh̄ [pp] | ΔSh̄_tail [pp] | FSI end [s] | FSI wall [s] | "
+            "replay wall [s] |")
+    lines += [head, "|" + "---|" * (head.count("|") - 1)]
     for r in rows:
         d = r["defect"]
         defect = (f"{_g(d.get('u'), '.2g', 100)} % / {_g(d.get('v'), '.2g', 100)} %"
@@ -175,20 +286,28 @@ def markdown(res: dict, command: str = "") -> str:
         rdt = (f"{_g(r['replay_dt'], '.4g', 1e6)} ({r['phases']})" if r["replay_dt"] else "—")
         fsi_wall = _g(r["fsi"]["wall_s"], ".0f") if r["fsi"] else "—"
         fsi_end = _g(r["fsi"]["t_end"], ".4g") if r["fsi"] else "—"
-        lines.append(f"| {r['level']:g} | {rdt} | {_g(r['period_s'], '.4g', 1e3)} | {defect} | "
-                     f"{_g(r['tip_frequency'], '.5g')} | {_g(r['tip_amplitude'], '.4g', 1e6)} | "
+        level = _level_text(r, by)
+        if by == "mesh":
+            n = r.get("unknowns", {})
+            level += f" | {n.get('fsi', '—')} / {n.get('concentration', '—')}"
+        static = "" if by == "dt" else f"{_g(r['Sh_mean_0'], '.5g')} | {_g(r['Sh_tail_0'], '.5g')} | "
+        lines.append(f"| {level} | {rdt} | {_g(r['period_s'], '.4g', 1e3)} | {defect} | "
+                     f"{_g(r['tip_frequency'], '.5g')} | {_g(r['tip_amplitude'], '.4g', 1e6)} | {static}"
                      f"{_g(r['Sh_mean'], '.5g')} | {_g(r['Sh_tail'], '.5g')} | {_g(r['enh_mean'], '.3f')} | "
                      f"{_g(r['enh_tail'], '.3f')} | {fsi_end} | {fsi_wall} | {_g(r['wall_s'], '.0f')} |")
-    s0 = sorted({round(r["Sh_mean_0"], 6) for r in rows})
-    t0 = sorted({round(r["Sh_tail_0"], 6) for r in rows})
-    lines += ["", f"Static values (t = 0 of each replay, no Δt in them): Sh̄₀ = "
-              f"{', '.join(f'{v:.5g}' for v in s0)}, Sh̄_tail,0 = {', '.join(f'{v:.5g}' for v in t0)}."]
+    if by == "dt":
+        s0 = sorted({round(r["Sh_mean_0"], 6) for r in rows})
+        t0 = sorted({round(r["Sh_tail_0"], 6) for r in rows})
+        lines += ["", f"Static values (t = 0 of each replay, no Δt in them): Sh̄₀ = "
+                  f"{', '.join(f'{v:.5g}' for v in s0)}, Sh̄_tail,0 = {', '.join(f'{v:.5g}' for v in t0)}."]
+    order_note = "BDF2" if by == "dt" else "P2 concentration, Taylor–Hood flow"
     if res["bands"]:
-        lines += ["", f"GCI of the three finest levels (formal order {res['formal_order']:g}, BDF2; "
-                  "`verification.convergence.gci_table`; for the enhancements φ is in pp):", "",
+        lines += ["", f"GCI of the three finest levels (formal order {res['formal_order']:g}, {order_note}; "
+                  "`verification.convergence.gci_table`; for the enhancements φ is in pp"
+                  + ("" if by == "dt" else "; h is the FSI mesh's interface size [m]") + "):", "",
                   res["gci_table"], ""]
         for q, b in res["bands"].items():
-            label, unit, f = QUANTITIES[q]
+            label, unit, f = kind.quantities[q]
             why = f" ({'; '.join(b['reasons'])})" if b["reasons"] else ""
             band = (f"band ± {100 * b['band']:.3g} % = ± {_g(b['absolute'], '.3g', f)} {unit} of the finest "
                     f"level's {_g(b['value'], '.5g', f)}" if math.isfinite(b["band"])
@@ -197,40 +316,52 @@ def markdown(res: dict, command: str = "") -> str:
     else:
         lines += ["", "No GCI: fewer than three levels."]
     if res["working_uncertainty"]:
-        lines += ["", f"**At the working Δt = {res['working_dt']:g} s** (the 1 s replay's): each quantity "
-                  "with its time-step half-width, the distance to the finest level plus that level's "
-                  "band (`verification.stage4a_refinement.through_finest`, stage 4a's rule)", "",
-                  "| quantity | value | ± time | relative | study |", "|---|---|---|---|---|"]
+        comp = "time-step" if by == "dt" else "mesh"
+        at = (f"the working Δt = {res['working_dt']:g} s** (the 1 s replay's)" if by == "dt" else
+              f"the working mesh, h = {1e6 * res['working_dt']:.4g} µm** (the full preset's)")
+        lines += ["", f"**At {at}: each quantity with its {comp} half-width, the distance to the finest "
+                  "level plus that level's band (`verification.stage4a_refinement.through_finest`, "
+                  "stage 4a's rule)", "",
+                  f"| quantity | value | ± {'time' if by == 'dt' else 'mesh'} | relative | study |",
+                  "|---|---|---|---|---|"]
         for q, x in res["working_uncertainty"].items():
-            label, unit, f = QUANTITIES[q]
+            label, unit, f = kind.quantities[q]
             rel = "—" if not math.isfinite(x["relative"]) else f"{100 * x['relative']:.3g} %"
             lines.append(f"| {label}{f' [{unit}]' if unit else ''} | {_g(x['value'], '.5g', f)} | "
                          f"{_g(x['combined'], '.3g', f)} | {rel} | {x['status']} |")
     lines += ["", "Commands (per level, the FSI run, then the replay):", ""]
     for r in rows:
+        name = f"{r['level']:g} s" if by == "dt" else f"h = {1e6 * r['level']:.4g} µm"
         if r["fsi"]:
-            lines.append(f"- {r['level']:g} s, FSI: `{r['fsi']['command']}`")
-        lines.append(f"- {r['level']:g} s, transport: `{r['command']}`")
+            lines.append(f"- {name}, FSI: `{r['fsi']['command']}`")
+        lines.append(f"- {name}, transport: `{r['command']}`")
     return "\n".join(lines) + "\n"
 
 
 def figure(res: dict, path: Path) -> Path:
-    """Each quantity against Δt; the finest level's band as an error bar and, where the
-    convergence is monotonic, the Richardson value of the finest pair at Δt → 0 (dashed)."""
+    """Each quantity against the level (Δt or h); the finest level's band as an error bar and,
+    where the convergence is monotonic, the Richardson value of the finest pair (dashed)."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
+    by = res.get("by", "dt")
+    kind = KINDS[by]
     rows = sorted(res["levels"], key=lambda r: r["level"])
-    dt = np.array([r["level"] for r in rows])
-    fig, axes = plt.subplots(2, 3, figsize=(10, 5.6), constrained_layout=True)
-    for ax, (q, (label, unit, f)) in zip(axes.flat, QUANTITIES.items()):
+    x = np.array([r["level"] for r in rows])
+    scale, xlabel = (1e3, "Δt [ms]") if by == "dt" else (1e6, "h, FSI mesh on Γ [µm]")
+    n = len(kind.quantities)
+    ncol = 3 if n <= 6 else 4
+    fig, axes = plt.subplots(2, ncol, figsize=(3.4 * ncol, 5.6), constrained_layout=True)
+    for ax in axes.flat[n:]:
+        ax.set_visible(False)
+    for ax, (q, (label, unit, f)) in zip(axes.flat, kind.quantities.items()):
         y = np.array([np.nan if r[q] is None else f * r[q] for r in rows], dtype=float)
-        ax.plot(1e3 * dt, y, "o-", color="C0")
+        ax.plot(scale * x, y, "o-", color="C0")
         b = res["bands"].get(q)
         if b and math.isfinite(b["band"]):
-            ax.errorbar(1e3 * dt[0], y[0], yerr=f * b["absolute"], color="C3", capsize=4,
+            ax.errorbar(scale * x[0], y[0], yerr=f * b["absolute"], color="C3", capsize=4,
                         label=f"{b['status']}: ± {100 * b['band']:.2g} %")
             ext = b["finest"]["phi_ext21"]
             if b["finest"]["convergence"] == "monotonic" and math.isfinite(ext):
@@ -238,43 +369,80 @@ def figure(res: dict, path: Path) -> Path:
         elif b:
             ax.plot([], [], " ", label=b["status"])
         ax.set_xscale("log")
-        ax.set_xticks(1e3 * dt, [f"{1e3 * v:.3g}" for v in dt])
+        ax.set_xticks(scale * x, [f"{scale * v:.3g}" for v in x])
         ax.minorticks_off()
-        ax.set_xlabel("Δt [ms]")
+        ax.set_xlabel(xlabel)
         ax.set_title(label + (f" [{unit}]" if unit else ""), fontsize=10)
         if ax.get_legend_handles_labels()[1]:
             ax.legend(fontsize=7)
-    fig.suptitle("stage 4b: the moving streamer against the time step (FSI + replayed transport)", fontsize=10)
+    fig.suptitle(f"stage 4b: the moving streamer under {kind.title} (FSI + replayed transport)",
+                 fontsize=10)
     fig.savefig(path, dpi=110)
     plt.close(fig)
     return path
 
 
 def write(res: dict, out: Path, command: str = "") -> list[Path]:
+    stem = KINDS[res.get("by", "dt")].stem
     out.mkdir(parents=True, exist_ok=True)
-    paths = [out / "stage4b_dt.json", out / "stage4b_dt.md"]
+    paths = [out / f"{stem}.json", out / f"{stem}.md"]
     paths[0].write_text(json.dumps(res, indent=1, default=float))
     paths[1].write_text(markdown(res, command))
-    paths.append(figure(res, out / "stage4b_dt.png"))
+    paths.append(figure(res, out / f"{stem}.png"))
     return paths
+
+
+def mesh_level_folders(levels: int, cache: Path, quiet: bool = False) -> list[Path]:
+    """Run (or read back) the full preset's case at the mesh factors 1, √2, 2, … and return
+    their replay folders (:func:`verification.stage4b.mesh_level_case`)."""
+    from streamer.sweep import case_folder, run_case
+
+    from .stage4b import mesh_level_case
+
+    folders = []
+    for k in range(levels):
+        case = mesh_level_case(2 ** (k / 2))
+        rec = run_case(case, str(cache), quiet=quiet)
+        if not rec.get("oscillating"):
+            raise StudyError(f"mesh level {case.label!r} gave no cycle to replay: {rec.get('reason')}")
+        folders.append(case_folder(cache, case) / "replay")
+    return folders
 
 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("runs", nargs="+", type=Path, help="replay run folders, one per Δt level")
-    ap.add_argument("--out", type=Path, default=DEFAULT_OUT)
-    ap.add_argument("--working-dt", type=float, default=QUICK_DT,
-                    help="the Δt whose uncertainty is reported (default: the 1 s replay's)")
+    ap.add_argument("runs", nargs="*", type=Path, help="replay run folders, one per level")
+    ap.add_argument("--by", choices=tuple(KINDS), default="dt",
+                    help="what the levels refine: the time step (default) or both meshes together")
+    ap.add_argument("--levels", type=int, default=0,
+                    help="with --by mesh and no folders: run this many mesh levels (factors 1, √2, 2, …)")
+    ap.add_argument("--cache", type=Path, default=None,
+                    help="the case cache of --levels (default: <out>/cases)")
+    ap.add_argument("--out", type=Path, default=None,
+                    help="default lessons/verification/generated/stage4b_dt (stage4b_h for --by mesh)")
+    ap.add_argument("--working-dt", type=float, default=None,
+                    help="the level whose uncertainty is reported (default: the 1 s replay's Δt, "
+                         "or the finest mesh level for --by mesh)")
+    ap.add_argument("--quiet", action="store_true", help="no progress bars while running levels")
     a = ap.parse_args(argv)
-    if not (a.working_dt > 0 and math.isfinite(a.working_dt)):
-        ap.error(f"--working-dt = {a.working_dt!r} is not allowed: it must be a positive time step [s]")
+    working = a.working_dt if a.working_dt is not None else (QUICK_DT if a.by == "dt" else None)
+    if working is not None and not (working > 0 and math.isfinite(working)):
+        ap.error(f"--working-dt = {working!r} is not allowed: it must be a positive level "
+                 "(a time step [s], or an FSI interface size [m] for --by mesh)")
+    out = a.out if a.out is not None else DEFAULT_OUT.with_name(KINDS[a.by].stem)
+    if a.levels and (a.by != "mesh" or a.runs):
+        ap.error(f"--levels = {a.levels!r} is not allowed here: it runs mesh levels, so it needs "
+                 "--by mesh and no run folders")
+    if a.levels < 0 or (a.levels and a.levels < 3) or (not a.levels and not a.runs):
+        ap.error(f"--levels = {a.levels!r} is not allowed: give at least 3 levels (or run folders)")
     try:
-        res = study(a.runs, a.working_dt)
+        folders = a.runs or mesh_level_folders(a.levels, a.cache or out / "cases", quiet=a.quiet)
+        res = study(folders, working, by=a.by)
     except StudyError as exc:
         ap.error(str(exc))
     args = sys.argv[1:] if argv is None else list(argv)
     command = "python -m verification.stage4b_refinement " + " ".join(shlex.quote(str(x)) for x in args)
-    for p in write(res, a.out, command):
+    for p in write(res, out, command):
         print("wrote", p)
     print(markdown(res, command))
     return 0
