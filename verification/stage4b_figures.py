@@ -82,7 +82,8 @@ def numbers(run: Path) -> dict:
     t = s["t"]
     out: dict = {"run": str(run), "t_end": float(t[-1]), "Sh_mean_0": float(s["Sh_mean"][0]),
                  "Sh_tail_0": float(s["Sh_tail"][0]), "Sh_head_0": float(s["Sh_head"][0])}
-    tip = periodic_stats(t, s["tip_uy"])
+    # a rigid streamer's series has no tip displacement: it is zero
+    tip = periodic_stats(t, s.get("tip_uy", np.zeros_like(t)))
     out["tip"] = {k: tip.get(k) for k in ("mean", "amplitude", "frequency", "periodic")}
     f_tip = tip.get("frequency") or np.nan
     T = _period(f_tip, t)
@@ -112,7 +113,7 @@ def numbers(run: Path) -> dict:
             out["Sh_frequency_over_tip_frequency"] = None
         # tip phase at the Sh̄ maxima: |v_tip| / max |v_tip| there (1 = mid-stroke, 0 = extreme)
         y = s["Sh_mean"][two]
-        v = np.abs(s["tip_vy"][two])
+        v = np.abs(s.get("tip_vy", np.zeros_like(t))[two])
         peaks = [i for i in range(1, len(y) - 1) if y[i] >= y[i - 1] and y[i] >= y[i + 1]]
         out["tip_speed_at_Sh_maxima_relative"] = [float(v[i] / v.max()) for i in peaks] if v.max() > 0 else []
     surf = run / "surface.npz"
