@@ -211,15 +211,18 @@ def _same_but_the_level(rows: list[dict], by: str) -> None:
                         f"{r['level']!r}); expected every size of both meshes scaled by one factor")
 
 
-def working_uncertainty(rows: list[dict], bands: dict, working_dt: float) -> dict[str, Uncertainty]:
-    """Each quantity at ``working_dt`` with its time-step half-width (module docstring)."""
+def working_uncertainty(rows: list[dict], bands: dict, working_dt: float,
+                        by: str = "dt") -> dict[str, Uncertainty]:
+    """Each quantity at the level ``working_dt`` with its time-step (or mesh) half-width (module
+    docstring)."""
+    comp = "time" if by == "dt" else "mesh"
     out = {}
     for q, b in bands.items():
         bd = b if isinstance(b, dict) else b.as_dict()
         found = through_finest(rows, q, bd, working_dt)
         if found is not None:
             value, half = found
-            out[q] = Uncertainty(value, time=half, status=f"time: {bd['status']}",
+            out[q] = Uncertainty(value, **{comp: half}, status=f"{comp}: {bd['status']}",
                                  notes=tuple(bd["reasons"]))
     return out
 
@@ -236,7 +239,7 @@ def study(folders: list[Path], working_dt: float | None = QUICK_DT, by: str = "d
     _same_but_the_level(rows, by)
     bands = assess(rows, by)
     working = min(levels) if working_dt is None else working_dt
-    u = working_uncertainty(rows, bands, working)
+    u = working_uncertainty(rows, bands, working, by)
     return {"by": by, "formal_order": kind.formal_order, "working_dt": working, "levels": rows,
             "bands": {q: b.as_dict() for q, b in bands.items()},
             "gci_table": gci_table({kind.quantities[q][0]: b.finest for q, b in bands.items()}) if bands else "",
@@ -329,12 +332,15 @@ def markdown(res: dict, command: str = "") -> str:
             rel = "—" if not math.isfinite(x["relative"]) else f"{100 * x['relative']:.3g} %"
             lines.append(f"| {label}{f' [{unit}]' if unit else ''} | {_g(x['value'], '.5g', f)} | "
                          f"{_g(x['combined'], '.3g', f)} | {rel} | {x['status']} |")
-    lines += ["", "Commands (per level, the FSI run, then the replay):", ""]
+    lines += ["", "Commands (per level, the FSI run, then the replay; a level run as a case of "
+              "`--levels` has its folder instead, made by the command in the first line):", ""]
     for r in rows:
         name = f"{r['level']:g} s" if by == "dt" else f"h = {1e6 * r['level']:.4g} µm"
+        # a level run as a sweep case has no command of its own: its folder says where it is
         if r["fsi"]:
-            lines.append(f"- {name}, FSI: `{r['fsi']['command']}`")
-        lines.append(f"- {name}, transport: `{r['command']}`")
+            lines.append(f"- {name}, FSI: " + (f"`{r['fsi']['command']}`" if r["fsi"]["command"]
+                                               else f"folder `{r['fsi']['folder']}`"))
+        lines.append(f"- {name}, transport: " + (f"`{r['command']}`" if r["command"] else f"folder `{r['folder']}`"))
     return "\n".join(lines) + "\n"
 
 

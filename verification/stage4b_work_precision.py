@@ -133,12 +133,14 @@ def markdown(res: dict, command: str) -> str:
         for kind in ("mesh", "dt")) + "."]
     rp = res.get("replay")
     if rp:
+        smallest = min(p["error"] for k in ("mesh", "dt") for p in res[k]["Sh_mean"]["levels"] if p["error"] > 0)
         lines += ["", f"**Replay against concurrent transport** (`python -m verification.stage4b_replay`, "
                   f"{rp['simulated_s'] * 1e3:.3g} ms simulated): concurrent {rp['concurrent_wall_s']:.0f} s, "
                   f"replay {rp['replay_wall_s']:.0f} s ({rp['saving']:.2g}× faster); the replay's Sh̄ differs "
                   f"by {100 * rp['Sh_mean_difference']:.2g} % over the last period (largest "
-                  f"{100 * rp['largest_Sh_mean_difference']:.2g} % over the run), far below either "
-                  "refinement's error above."]
+                  f"{100 * rp['largest_Sh_mean_difference']:.2g} % over the run), "
+                  + ("below" if rp["largest_Sh_mean_difference"] < smallest else "not below")
+                  + f" the smallest refinement error of Sh̄ above ({100 * smallest:.2g} %)."]
     return "\n".join(lines) + "\n"
 
 
