@@ -71,19 +71,28 @@ def periodic_stats(t, y, periods: int = 1, rel_prominence: float = 0.2) -> dict:
     tm, _ = _maxima(t, y, rel_prominence * span)
     if tm.size < 2:
         return out
-    n = min(periods, tm.size - 1)
+    def agree(step: int) -> bool:
+        """The last two periods of ``step`` crest intervals agree in length (2 %) and range (5 %)."""
+        if tm.size < 2 * step + 1:
+            return False
+        p1, p0 = tm[-1] - tm[-1 - step], tm[-1 - step] - tm[-1 - 2 * step]
+        r1 = np.ptp(y[(t >= tm[-1 - step]) & (t <= tm[-1])])
+        r0 = np.ptp(y[(t >= tm[-1 - 2 * step]) & (t <= tm[-1 - step])])
+        return bool(abs(p1 - p0) <= 0.02 * p1 and abs(r1 - r0) <= 0.05 * max(r1, 1e-300))
+
+    # a limit cycle: the last two periods agree. A signal whose crests alternate (a drag whose
+    # period is the lift's, with one higher and one lower crest per period, at unequal spacing)
+    # repeats every two crests: then a "period" is two crest intervals, and its frequency is
+    # still counted per crest (Turek–Hron's drag frequency, twice the lift's)
+    step, periodic = 1, agree(1)
+    if not periodic and agree(2):
+        step, periodic = 2, True
+    n = min(step * periods, tm.size - 1)
     t_from, t_to = tm[-1 - n], tm[-1]
     # a crest exactly on a sample is a maximum time only to round-off: keep it in the window
     tol = 1e-9 * (t_to - t_from)
     sel = (t >= t_from - tol) & (t <= t_to + tol)
     ys = y[sel]
-    # a limit cycle: the last two periods agree in length (2 %) and in range (5 %)
-    periodic = False
-    if tm.size >= 3:
-        p1, p0 = tm[-1] - tm[-2], tm[-2] - tm[-3]
-        r1 = np.ptp(y[(t >= tm[-2]) & (t <= tm[-1])])
-        r0 = np.ptp(y[(t >= tm[-3]) & (t <= tm[-2])])
-        periodic = bool(abs(p1 - p0) <= 0.02 * p1 and abs(r1 - r0) <= 0.05 * max(r1, 1e-300))
     out.update(mean=0.5 * float(ys.max() + ys.min()), amplitude=0.5 * float(ys.max() - ys.min()),
                frequency=n / float(t_to - t_from), periods_found=int(tm.size - 1),
                t_from=float(t_from), t_to=float(t_to), periodic=periodic)

@@ -22,6 +22,24 @@ def test_drag_like_double_frequency():
     assert abs(st["frequency"] - 4.0) < 1e-3 and abs(st["mean"] - 5.5) < 1e-4
 
 
+def test_alternating_crests_repeat_every_two_and_count_per_crest():
+    """FSI3's drag: its period is the lift's (f), with a dominant component at 2f, so its crests
+    alternate in height and in spacing. One crest interval is not a period (the spacings differ
+    by more than 2 %); two are. The frequency is counted per crest, 2f (Turek–Hron's drag
+    frequency), and the mean and amplitude are over the whole period."""
+    f = 5.46
+    t = np.linspace(0.0, 3.0, 30001)
+    w = 2 * np.pi * f * t
+    y = 460.0 + 28.0 * np.cos(2 * w) + 3.0 * np.cos(w + 0.9)
+    st = periodic_stats(t, y)
+    assert st["periodic"]
+    assert abs(st["frequency"] / (2 * f) - 1) < 1e-4
+    last = t >= t[-1] - 1 / f
+    assert abs(st["amplitude"] - 0.5 * np.ptp(y[last])) < 1e-3 and abs(st["mean"] - 0.5 * (y[last].max() + y[last].min())) < 1e-3
+    # the same signal still growing is no limit cycle, in either count
+    assert not periodic_stats(t, np.exp(0.8 * t) * (y - 460.0))["periodic"]
+
+
 def test_growing_oscillation_is_not_a_limit_cycle():
     t = np.linspace(0.0, 5.0, 5001)
     y = np.exp(0.8 * t) * np.sin(2 * np.pi * 3.0 * t)
