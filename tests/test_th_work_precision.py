@@ -15,7 +15,7 @@ def _run(path, h, dt, amp_err, f_err, per_step, periods=12, scene="turek-hron-fs
     f, a = F_REF * (1 + f_err), A_REF * (1 + amp_err)
     t = np.arange(0.0, periods / f + dt / 2, dt)
     cols = {"t": t, "tip_ux": 0 * t, "tip_uy": a * np.sin(2 * np.pi * f * t), "drag": 460 + 0 * t,
-            "lift": 150 * np.sin(2 * np.pi * f * t), "newton_iterations": 3 + 0 * t, "retries": 0 * t,
+            "lift": 153.91 * (1 + amp_err) * np.sin(2 * np.pi * f * t), "newton_iterations": 3 + 0 * t, "retries": 0 * t,
             "wall_s": 2.0 + per_step * np.arange(t.size)}
     path.mkdir(parents=True)
     np.savetxt(path / "series.csv", np.column_stack(list(cols.values())), delimiter=",",
@@ -41,8 +41,14 @@ def test_errors_and_costs_of_each_run_and_the_cheapest_within_tolerance(tmp_path
         assert p["error"]["frequency"] == pytest.approx(f_err, abs=1e-4)
         assert p["minutes_per_simulated_second"] == pytest.approx(per_step / dt / 60, rel=1e-9)
     assert res["cheapest_within_tolerance"] == str(runs[1])
+    # the synthetic tip_ux and drag are constant: not periodic; the lift carries uy's errors
+    assert res["cheapest_with_every_quantity_within_tolerance"] is None
+    assert "tip_ux not periodic" in pts[str(runs[1])]["fails"] and "drag not periodic" in pts[str(runs[1])]["fails"]
+    assert not any(f.startswith("lift amplitude") for f in pts[str(runs[1])]["fails"])
+    assert any(f.startswith("lift amplitude") for f in pts[str(runs[0])]["fails"])
     text = wp.markdown(res, "python -m verification.th_work_precision a b c")
-    assert "Cheapest run within both tolerances: `" + str(runs[1]) + "`" in text
+    assert "Cheapest run with the tip_uy amplitude and frequency within tolerance: `" + str(runs[1]) + "`" in text
+    assert "No run has every mean, amplitude and frequency within tolerance" in text
 
 
 def test_the_cli_refuses_other_scenes_and_writes_its_files(tmp_path, capsys):

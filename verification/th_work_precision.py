@@ -9,7 +9,9 @@ the last period): the relative errors of the amplitude and frequency of the tip'
 displacement ``uy`` (the lift for CFD3) against the benchmark's values (Featflow's finest level
 where the data file gives it), and the cost in minutes of wall time per simulated second in the
 run's time stepping (its mean wall time per step / Δt; the set-up and the steady start are not
-in it). A run that has not reached its limit cycle (the last two periods agree within 2 % in
+in it). The tolerances are the issue's: means and amplitudes within 5 %, frequencies within
+1 %, for every signal (``tip_ux``, ``tip_uy``, drag, lift; a mean much smaller than its
+amplitude, as FSI3's lift, is ill-conditioned in these terms, and the table shows it). A run that has not reached its limit cycle (the last two periods agree within 2 % in
 length and 5 % in range) is listed but left out of the figure.
 
 Writes ``<case>_wp.json``, ``<case>_wp.md`` and ``<case>_wp.png`` (errors against minutes per
@@ -30,8 +32,8 @@ from .stage4a_runs import analyse
 DEFAULT_OUT = Path("lessons/verification/generated/th_wp")
 #: the quantity each case is judged on
 SIGNAL = {"turek-hron-fsi2": "tip_uy", "turek-hron-fsi3": "tip_uy", "turek-hron-cfd3": "lift"}
-#: the issue's tolerances on amplitudes and frequencies
-TOLERANCE = {"amplitude": 0.05, "frequency": 0.01}
+#: the issue's tolerances on means, amplitudes and frequencies
+TOLERANCE = {"mean": 0.05, "amplitude": 0.05, "frequency": 0.01}
 
 
 class StudyError(ValueError):
@@ -61,7 +63,20 @@ def point(folder: Path) -> dict:
             "amplitude": amp, "frequency": f, "reference": {"amplitude": amp_ref, "frequency": f_ref},
             "error": {"amplitude": abs(amp - amp_ref) / abs(amp_ref) if amp else None,
                       "frequency": abs(f - f_ref) / abs(f_ref) if f and math.isfinite(f) else None},
+            "all": {k: _errors(r["stats"].get(k, {}), r["reference"][k]) for k in r["reference"]},
             "command": r["command"]}
+
+
+def _errors(st: dict, ref: list[float]) -> dict:
+    """Mean, amplitude and frequency of one signal beside the benchmark's, with relative errors."""
+    out = {"periodic": bool(st.get("periodic"))}
+    for i, k in enumerate(("mean", "amplitude", "frequency")):
+        v = st.get(k)
+        ok = v is not None and math.isfinite(v)
+        out[k] = v if ok else None
+        out[f"{k}_reference"] = ref[i]
+        out[f"{k}_error"] = abs(v - ref[i]) / abs(ref[i]) if ok and ref[i] else None
+    return out
 
 
 def study(folders: list[Path]) -> dict:
@@ -71,11 +86,30 @@ def study(folders: list[Path]) -> dict:
         raise StudyError(f"run folders are not allowed together: they are of the scenes {sorted(scenes)}; "
                          "expected one scene")
     pts.sort(key=lambda p: (-p["h"], -p["dt"]))
+    for p in pts:
+        p["fails"] = failures(p)
     ok = [p for p in pts if p["periodic"] and all(
-        p["error"][k] is not None and p["error"][k] <= TOLERANCE[k] for k in TOLERANCE)]
+        p["error"][k] is not None and p["error"][k] <= TOLERANCE[k] for k in ("amplitude", "frequency"))]
     cheapest = min(ok, key=lambda p: p["minutes_per_simulated_second"]) if ok else None
+    every = [p for p in pts if not p["fails"]]
+    cheapest_all = min(every, key=lambda p: p["minutes_per_simulated_second"]) if every else None
     return {"scene": pts[0]["scene"], "tolerance": TOLERANCE, "points": pts,
-            "cheapest_within_tolerance": cheapest["folder"] if cheapest else None}
+            "cheapest_within_tolerance": cheapest["folder"] if cheapest else None,
+            "cheapest_with_every_quantity_within_tolerance": cheapest_all["folder"] if cheapest_all else None}
+
+
+def failures(p: dict) -> list[str]:
+    """Each quantity of a run outside the issue's tolerance (or not periodic), in words."""
+    out = []
+    for q, e in p["all"].items():
+        if not e["periodic"]:
+            out.append(f"{q} not periodic")
+            continue
+        for m, tol in TOLERANCE.items():
+            err = e[f"{m}_error"]
+            if err is None or err > tol:
+                out.append(f"{q} {m} {_pct(err)}")
+    return out
 
 
 def _pct(x) -> str:
@@ -104,8 +138,23 @@ def markdown(res: dict, command: str) -> str:
     ref = res["points"][0]["reference"]
     lines += ["", f"Reference: amplitude {ref['amplitude']:g}, frequency {ref['frequency']:g} Hz."]
     c = res["cheapest_within_tolerance"]
-    lines += ["", f"Cheapest run within both tolerances: `{c}`." if c else
-              "No run is within both tolerances and periodic."]
+    lines += ["", f"Cheapest run with the {q} amplitude and frequency within tolerance: `{c}`." if c else
+              f"No run has the {q} amplitude and frequency within tolerance and is periodic."]
+    c = res["cheapest_with_every_quantity_within_tolerance"]
+    lines += ["", f"Cheapest run with every mean, amplitude and frequency within tolerance: `{c}`." if c else
+              "No run has every mean, amplitude and frequency within tolerance. Outside it:", ""]
+    if not c:
+        lines += [f"- h = {p['h']:g} m, Δt = {p['dt']:g} s: {', '.join(p['fails'])}" for p in res["points"]]
+    lines += ["", "Every quantity of every run (mean / amplitude / frequency over the last period, "
+              "relative errors against the benchmark's):", "",
+              "| h [m] | Δt [s] | quantity | mean (error) | amplitude (error) | frequency [Hz] (error) | periodic |",
+              "|---|---|---|---|---|---|---|"]
+    for p in res["points"]:
+        for k, e in p["all"].items():
+            cells = [f"{e[m]:.4g} ({_pct(e[m + '_error'])})" if e[m] is not None else "—"
+                     for m in ("mean", "amplitude", "frequency")]
+            lines.append(f"| {p['h']:g} | {p['dt']:g} | {k} | {' | '.join(cells)} | "
+                         f"{'yes' if e['periodic'] else 'no'} |")
     lines += ["", "Commands:", ""] + [f"- `{p['command']}`" for p in res["points"] if p["command"]]
     return "\n".join(lines) + "\n"
 
