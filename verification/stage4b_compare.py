@@ -22,10 +22,9 @@ from __future__ import annotations
 import argparse
 import json
 import math
-import shlex
-import sys
 from pathlib import Path
 
+from .outputs import command_line, write_study
 from .stage4b_figures import _series, numbers
 
 DEFAULT_OUT = Path("lessons/verification/generated/stage4b_compare")
@@ -149,14 +148,8 @@ def main(argv: list[str] | None = None) -> int:
         res = compare([_parse(x) for x in a.runs], a.allow_other_meshes)
     except StudyError as exc:
         ap.error(str(exc))
-    args = sys.argv[1:] if argv is None else list(argv)
-    command = " ".join(["python -m verification.stage4b_compare", *map(shlex.quote, args)])
-    a.out.mkdir(parents=True, exist_ok=True)
-    (a.out / "compare.json").write_text(json.dumps(res, indent=1, default=float))
-    (a.out / "compare.md").write_text(markdown(res, command))
-    figure(res, a.out / "compare.png")
-    for n in ("json", "md", "png"):
-        print("wrote", a.out / f"compare.{n}")
+    command = command_line("verification.stage4b_compare", argv)
+    write_study(a.out, "compare", res, markdown(res, command), figure)
     print(markdown(res, command))
     return 0
 

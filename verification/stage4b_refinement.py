@@ -51,14 +51,13 @@ from __future__ import annotations
 import argparse
 import json
 import math
-import shlex
-import sys
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
 from .convergence import gci_table, mesh_band
+from .outputs import command_line, write_study
 from .stage4a_refinement import FORMAL_ORDER as _ORDERS
 from .stage4a_refinement import QUICK_DT, _series, through_finest
 from .stage4a_runs import wall_clock
@@ -389,13 +388,7 @@ def figure(res: dict, path: Path) -> Path:
 
 
 def write(res: dict, out: Path, command: str = "") -> list[Path]:
-    stem = KINDS[res.get("by", "dt")].stem
-    out.mkdir(parents=True, exist_ok=True)
-    paths = [out / f"{stem}.json", out / f"{stem}.md"]
-    paths[0].write_text(json.dumps(res, indent=1, default=float))
-    paths[1].write_text(markdown(res, command))
-    paths.append(figure(res, out / f"{stem}.png"))
-    return paths
+    return write_study(out, KINDS[res.get("by", "dt")].stem, res, markdown(res, command), figure)
 
 
 def mesh_level_folders(levels: int, cache: Path, quiet: bool = False) -> list[Path]:
@@ -446,10 +439,8 @@ def main(argv: list[str] | None = None) -> int:
         res = study(folders, working, by=a.by)
     except StudyError as exc:
         ap.error(str(exc))
-    args = sys.argv[1:] if argv is None else list(argv)
-    command = "python -m verification.stage4b_refinement " + " ".join(shlex.quote(str(x)) for x in args)
-    for p in write(res, out, command):
-        print("wrote", p)
+    command = command_line("verification.stage4b_refinement", argv)
+    write(res, out, command)
     print(markdown(res, command))
     return 0
 

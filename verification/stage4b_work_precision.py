@@ -29,6 +29,8 @@ import json
 import math
 from pathlib import Path
 
+from .outputs import command_line, write_study
+
 GENERATED = Path("lessons/verification/generated")
 DEFAULTS = {"mesh": GENERATED / "stage4b_h" / "stage4b_h.json",
             "dt": GENERATED / "stage4b_dt" / "stage4b_dt.json",
@@ -172,9 +174,6 @@ def figure(res: dict, path: Path) -> Path:
 
 
 def main(argv: list[str] | None = None) -> int:
-    import shlex
-    import sys
-
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     for k, v in DEFAULTS.items():
         ap.add_argument(f"--{k}", type=Path, default=v)
@@ -186,14 +185,8 @@ def main(argv: list[str] | None = None) -> int:
                     None if a.no_replay else _load(a.replay, "replay"))
     except StudyError as exc:
         ap.error(str(exc))
-    args = sys.argv[1:] if argv is None else list(argv)
-    command = " ".join(["python -m verification.stage4b_work_precision", *map(shlex.quote, map(str, args))])
-    a.out.mkdir(parents=True, exist_ok=True)
-    (a.out / "stage4b_wp.json").write_text(json.dumps(res, indent=1))
-    (a.out / "stage4b_wp.md").write_text(markdown(res, command))
-    figure(res, a.out / "stage4b_wp.png")
-    for n in ("json", "md", "png"):
-        print("wrote", a.out / f"stage4b_wp.{n}")
+    command = command_line("verification.stage4b_work_precision", argv)
+    write_study(a.out, "stage4b_wp", res, markdown(res, command), figure)
     print(markdown(res, command))
     return 0
 

@@ -23,10 +23,9 @@ from __future__ import annotations
 import argparse
 import json
 import math
-import shlex
-import sys
 from pathlib import Path
 
+from .outputs import command_line, write_study
 from .stage4a_runs import analyse
 
 DEFAULT_OUT = Path("lessons/verification/generated/th_wp")
@@ -198,15 +197,8 @@ def main(argv: list[str] | None = None) -> int:
         res = study(a.runs)
     except StudyError as exc:
         ap.error(str(exc))
-    args = sys.argv[1:] if argv is None else list(argv)
-    command = " ".join(["python -m verification.th_work_precision", *map(shlex.quote, map(str, args))])
-    stem = res["scene"].split("-")[-1] + "_wp"
-    a.out.mkdir(parents=True, exist_ok=True)
-    (a.out / f"{stem}.json").write_text(json.dumps(res, indent=1, default=float))
-    (a.out / f"{stem}.md").write_text(markdown(res, command))
-    figure(res, a.out / f"{stem}.png")
-    for n in ("json", "md", "png"):
-        print("wrote", a.out / f"{stem}.{n}")
+    command = command_line("verification.th_work_precision", argv)
+    write_study(a.out, res["scene"].split("-")[-1] + "_wp", res, markdown(res, command), figure)
     print(markdown(res, command))
     return 0
 
