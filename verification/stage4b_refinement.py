@@ -276,27 +276,43 @@ def markdown(res: dict, command: str = "") -> str:
              "defect of the recording: largest |x(t) − x(t − T)| / largest |x| for the displacement u "
              "and the velocity v; wall times on a shared 2-core machine; FSI end: where the recording "
              "ends)", ""]
-    static_cols = "" if by == "dt" else "Sh̄₀ | Sh̄_tail,0 | "
-    head = (f"| {first} | replay Δt [µs] (phases) | T [ms] | defect u / v | tip f [Hz] | tip A [µm] | "
-            f"{static_cols}Sh̄ | Sh̄_tail | ΔSh̄ [pp] | ΔSh̄_tail [pp] | FSI end [s] | FSI wall [s] | "
-            "replay wall [s] |")
-    lines += [head, "|" + "---|" * (head.count("|") - 1)]
-    for r in rows:
+    def run_cells(r: dict) -> str:
         d = r["defect"]
         defect = (f"{_g(d.get('u'), '.2g', 100)} % / {_g(d.get('v'), '.2g', 100)} %"
                   if d.get("u") is not None else "—")
         rdt = (f"{_g(r['replay_dt'], '.4g', 1e6)} ({r['phases']})" if r["replay_dt"] else "—")
+        return f"{rdt} | {_g(r['period_s'], '.4g', 1e3)} | {defect}"
+
+    def wall_cells(r: dict) -> str:
         fsi_wall = _g(r["fsi"]["wall_s"], ".0f") if r["fsi"] else "—"
         fsi_end = _g(r["fsi"]["t_end"], ".4g") if r["fsi"] else "—"
-        level = _level_text(r, by)
-        if by == "mesh":
+        return f"{fsi_end} | {fsi_wall} | {_g(r['wall_s'], '.0f')}"
+
+    def result_cells(r: dict) -> str:
+        return (f"{_g(r['Sh_mean'], '.5g')} | {_g(r['Sh_tail'], '.5g')} | {_g(r['enh_mean'], '.3f')} | "
+                f"{_g(r['enh_tail'], '.3f')}")
+
+    runs_head = "replay Δt [µs] (phases) | T [ms] | defect u / v"
+    walls_head = "FSI end [s] | FSI wall [s] | replay wall [s]"
+    results_head = "Sh̄ | Sh̄_tail | ΔSh̄ [pp] | ΔSh̄_tail [pp]"
+    if by == "dt":  # one table
+        head = f"| {first} | {runs_head} | tip f [Hz] | tip A [µm] | {results_head} | {walls_head} |"
+        lines += [head, "|" + "---|" * (head.count("|") - 1)]
+        for r in rows:
+            lines.append(f"| {_level_text(r, by)} | {run_cells(r)} | {_g(r['tip_frequency'], '.5g')} | "
+                         f"{_g(r['tip_amplitude'], '.4g', 1e6)} | {result_cells(r)} | {wall_cells(r)} |")
+    else:  # the results, then the runs (one table would be wider than a page)
+        head = f"| {first} | tip f [Hz] | tip A [µm] | Sh̄₀ | Sh̄_tail,0 | {results_head} |"
+        lines += [head, "|" + "---|" * (head.count("|") - 1)]
+        for r in rows:
             n = r.get("unknowns", {})
-            level += f" | {n.get('fsi', '—')} / {n.get('concentration', '—')}"
-        static = "" if by == "dt" else f"{_g(r['Sh_mean_0'], '.5g')} | {_g(r['Sh_tail_0'], '.5g')} | "
-        lines.append(f"| {level} | {rdt} | {_g(r['period_s'], '.4g', 1e3)} | {defect} | "
-                     f"{_g(r['tip_frequency'], '.5g')} | {_g(r['tip_amplitude'], '.4g', 1e6)} | {static}"
-                     f"{_g(r['Sh_mean'], '.5g')} | {_g(r['Sh_tail'], '.5g')} | {_g(r['enh_mean'], '.3f')} | "
-                     f"{_g(r['enh_tail'], '.3f')} | {fsi_end} | {fsi_wall} | {_g(r['wall_s'], '.0f')} |")
+            lines.append(f"| {_level_text(r, by)} | {n.get('fsi', '—')} / {n.get('concentration', '—')} | "
+                         f"{_g(r['tip_frequency'], '.5g')} | {_g(r['tip_amplitude'], '.4g', 1e6)} | "
+                         f"{_g(r['Sh_mean_0'], '.5g')} | {_g(r['Sh_tail_0'], '.5g')} | {result_cells(r)} |")
+        head = f"| h FSI / transport on Γ [µm] | {runs_head} | {walls_head} |"
+        lines += ["", "The runs:", "", head, "|" + "---|" * (head.count("|") - 1)]
+        for r in rows:
+            lines.append(f"| {_level_text(r, by)} | {run_cells(r)} | {wall_cells(r)} |")
     if by == "dt":
         s0 = sorted({round(r["Sh_mean_0"], 6) for r in rows})
         t0 = sorted({round(r["Sh_tail_0"], 6) for r in rows})
