@@ -11,6 +11,19 @@ from collections.abc import Callable
 from pathlib import Path
 
 
+class StudyError(ValueError):
+    """An input a study cannot use (the message names it, its value and what is allowed)."""
+
+
+def run_summary(folder: Path) -> dict:
+    """The ``summary.json`` of a finished ``streamer run`` folder (which also has ``series.csv``)."""
+    p = Path(folder) / "summary.json"
+    if not p.exists() or not (Path(folder) / "series.csv").exists():
+        raise StudyError(f"run folder {str(folder)!r} is not allowed: it has no summary.json and "
+                         "series.csv; expected the folder of a finished streamer run")
+    return json.loads(p.read_text())
+
+
 def command_line(module: str, argv: list[str] | None) -> str:
     """``python -m MODULE ARGS`` as the user typed it (``argv`` None: this process's)."""
     args = sys.argv[1:] if argv is None else list(argv)

@@ -18,8 +18,8 @@ times long enough for the quasi-steady state (hours).
 from __future__ import annotations
 
 import json
-import math
 import logging
+import math
 import time
 from pathlib import Path
 
@@ -72,10 +72,8 @@ def mesh_level_case(factor: float):
     if factor == 1:
         return base
     numerics = load_scene(base.scene, list(base.sets)).to_dict()["numerics"]
-    sets = [f"numerics.{group}.{k}={numerics[group][k] * factor!r}"
-            for group in ("mesh", "transport_mesh") for k in SCALED_SIZES]
-    fsi = tuple(s for s in sets if s.startswith("numerics.mesh."))
-    transport = tuple(s for s in sets if s.startswith("numerics.transport_mesh."))
+    fsi, transport = (tuple(f"numerics.{group}.{k}={numerics[group][k] * factor!r}" for k in SCALED_SIZES)
+                      for group in ("mesh", "transport_mesh"))
     return Case(base.kind, base.scene, base.sets + fsi, base.replay_sets + transport,
                 fsi_end=base.fsi_end, record_window=base.record_window, replay_end=base.replay_end,
                 label=f"standard (full preset, meshes x {factor:.4g})")

@@ -20,18 +20,13 @@ amplitude) into ``--out``.
 from __future__ import annotations
 
 import argparse
-import json
 import math
 from pathlib import Path
 
-from .outputs import command_line, write_study
+from .outputs import StudyError, command_line, run_summary, write_study
 from .stage4b_figures import _series, numbers
 
 DEFAULT_OUT = Path("lessons/verification/generated/stage4b_compare")
-
-
-class StudyError(ValueError):
-    """A run folder that cannot be compared (the message says why)."""
 
 
 def _label(scene: dict) -> str:
@@ -44,11 +39,7 @@ def _label(scene: dict) -> str:
 def analyse(folder: Path, label: str | None = None) -> dict:
     """The numbers of one transport run folder (module docstring)."""
     folder = Path(folder)
-    p = folder / "summary.json"
-    if not p.exists() or not (folder / "series.csv").exists():
-        raise StudyError(f"run folder {str(folder)!r} is not allowed: it has no summary.json and series.csv; "
-                         "expected the folder of a finished streamer transport run")
-    scene = json.loads(p.read_text())["scene"]
+    scene = run_summary(folder)["scene"]
     transport = scene.get("physics", {}).get("transport", "off")
     if transport not in ("replay", "coupled"):
         raise StudyError(f"run folder {str(folder)!r} is not allowed: physics.transport = {transport!r}; "
@@ -149,8 +140,9 @@ def main(argv: list[str] | None = None) -> int:
     except StudyError as exc:
         ap.error(str(exc))
     command = command_line("verification.stage4b_compare", argv)
-    write_study(a.out, "compare", res, markdown(res, command), figure)
-    print(markdown(res, command))
+    text = markdown(res, command)
+    write_study(a.out, "compare", res, text, figure)
+    print(text)
     return 0
 
 

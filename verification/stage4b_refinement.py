@@ -57,7 +57,7 @@ from pathlib import Path
 import numpy as np
 
 from .convergence import gci_table, mesh_band
-from .outputs import command_line, write_study
+from .outputs import StudyError, command_line, run_summary, write_study
 from .stage4a_refinement import FORMAL_ORDER as _ORDERS
 from .stage4a_refinement import QUICK_DT, _series, through_finest
 from .stage4a_runs import wall_clock
@@ -112,23 +112,11 @@ KINDS = {
 MESH_GROUPS = ("mesh", "transport_mesh")
 
 
-class StudyError(ValueError):
-    """A run folder that cannot be a level of the study (the message says why)."""
-
-
-def _summary(folder: Path) -> dict:
-    p = Path(folder) / "summary.json"
-    if not p.exists() or not (Path(folder) / "series.csv").exists():
-        raise StudyError(f"run folder {str(folder)!r} is not allowed: it has no summary.json and "
-                         "series.csv; expected the folder of a finished streamer run")
-    return json.loads(p.read_text())
-
-
 def analyse_level(folder: Path, by: str = "dt") -> dict:
     """The numbers of one replay (or coupled) run folder (module docstring); ``level`` is the
     parameter that ``by`` (a key of :data:`KINDS`) refines."""
     folder = Path(folder)
-    summary = _summary(folder)
+    summary = run_summary(folder)
     scene = summary["scene"]
     transport = scene["physics"].get("transport", "off")
     if transport not in ("replay", "coupled"):
@@ -456,8 +444,9 @@ def main(argv: list[str] | None = None) -> int:
     except StudyError as exc:
         ap.error(str(exc))
     command = command_line("verification.stage4b_refinement", argv)
-    write(res, out, command)
-    print(markdown(res, command))
+    text = markdown(res, command)
+    write_study(out, KINDS[res.get("by", "dt")].stem, res, text, figure)
+    print(text)
     return 0
 
 

@@ -29,7 +29,7 @@ import json
 import math
 from pathlib import Path
 
-from .outputs import command_line, write_study
+from .outputs import StudyError, command_line, write_study
 
 GENERATED = Path("lessons/verification/generated")
 DEFAULTS = {"mesh": GENERATED / "stage4b_h" / "stage4b_h.json",
@@ -38,10 +38,6 @@ DEFAULTS = {"mesh": GENERATED / "stage4b_h" / "stage4b_h.json",
 DEFAULT_OUT = GENERATED / "stage4b_wp"
 #: quantity → (label, relative error?)
 QUANTITIES = {"Sh_mean": ("Sh̄", True), "enh_mean": ("ΔSh̄ [pp]", False)}
-
-
-class StudyError(ValueError):
-    """A study file that cannot be used (the message says which and why)."""
 
 
 def _load(path: Path, what: str) -> dict:
@@ -186,8 +182,9 @@ def main(argv: list[str] | None = None) -> int:
     except StudyError as exc:
         ap.error(str(exc))
     command = command_line("verification.stage4b_work_precision", argv)
-    write_study(a.out, "stage4b_wp", res, markdown(res, command), figure)
-    print(markdown(res, command))
+    text = markdown(res, command)
+    write_study(a.out, "stage4b_wp", res, text, figure)
+    print(text)
     return 0
 
 

@@ -21,11 +21,10 @@ simulated second, one curve per mesh) into ``--out``.
 from __future__ import annotations
 
 import argparse
-import json
 import math
 from pathlib import Path
 
-from .outputs import command_line, write_study
+from .outputs import StudyError, command_line, run_summary, write_study
 from .stage4a_runs import analyse
 
 DEFAULT_OUT = Path("lessons/verification/generated/th_wp")
@@ -35,16 +34,9 @@ SIGNAL = {"turek-hron-fsi2": "tip_uy", "turek-hron-fsi3": "tip_uy", "turek-hron-
 TOLERANCE = {"mean": 0.05, "amplitude": 0.05, "frequency": 0.01}
 
 
-class StudyError(ValueError):
-    """A run folder that cannot be a point of the study (the message says why)."""
-
-
 def point(folder: Path) -> dict:
     folder = Path(folder)
-    if not (folder / "summary.json").exists() or not (folder / "series.csv").exists():
-        raise StudyError(f"run folder {str(folder)!r} is not allowed: it has no summary.json and "
-                         "series.csv; expected the folder of a streamer run")
-    name = json.loads((folder / "summary.json").read_text())["scene"]["name"]
+    name = run_summary(folder)["scene"]["name"]
     if name not in SIGNAL:
         raise StudyError(f"run folder {str(folder)!r} is not allowed: its scene is {name!r}; "
                          f"expected one of {', '.join(SIGNAL)}")
@@ -198,8 +190,9 @@ def main(argv: list[str] | None = None) -> int:
     except StudyError as exc:
         ap.error(str(exc))
     command = command_line("verification.th_work_precision", argv)
-    write_study(a.out, res["scene"].split("-")[-1] + "_wp", res, markdown(res, command), figure)
-    print(markdown(res, command))
+    text = markdown(res, command)
+    write_study(a.out, res["scene"].split("-")[-1] + "_wp", res, text, figure)
+    print(text)
     return 0
 
 
