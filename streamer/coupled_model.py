@@ -151,7 +151,7 @@ class CoupledModel(FSIModel):
             dt = new.t - sub.t
             try:
                 sub_new, pr, info = tr.step(sub, dt, self.displacement_of(new.x), self.velocity_of(new.x),
-                                            self.scene.numerics.time_scheme)
+                                            self.scene.numerics.transport_time_scheme)
             except RuntimeError as exc:
                 raise StepFailure(f"{exc}; the last good coupled state (t = {last.t:.6g} s) is "
                                   "kept: try a smaller dt", last, {"t": new.t, "transport": str(exc)})
@@ -209,9 +209,9 @@ class CoupledModel(FSIModel):
         rate = math.nan
         if dcdt is not None and hist:
             prev = State(hist[-1][0], np.array([hist[-1][1]]), sub.dt)
-            if len(hist) == 2 and sub.previous is not None and self.scene.numerics.time_scheme == "bdf2":
+            if len(hist) == 2 and sub.previous is not None and self.scene.numerics.transport_time_scheme == "bdf2":
                 prev.previous = (hist[0][0], np.array([hist[0][1]]))
-            cw, xh = bdf_weights(prev, state.t - hist[-1][0], self.scene.numerics.time_scheme)
+            cw, xh = bdf_weights(prev, state.t - hist[-1][0], self.scene.numerics.transport_time_scheme)
             rate = float(cw * stored + xh[0])
         if tr.order == 2 and (dcdt is None or np.isfinite(rate)):
             # the velocity the transport saw (material frame in the biofilm; at the static

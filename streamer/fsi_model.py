@@ -60,6 +60,8 @@ def scene_fingerprint(scene: Scene) -> str:
         n["replay_source"] = rp.get("source")
     keep["numerics"] = n
     keep["scheme"] = d["numerics"]["time"]["scheme"]
+    if keep["scheme"] == "generalized-alpha":
+        keep["rho_inf"] = scene.numerics.rho_inf
     return hashlib.sha256(json.dumps(keep, sort_keys=True).encode()).hexdigest()[:16]
 
 
@@ -226,7 +228,7 @@ class FSIModel:
         """The accepted states from ``state`` to the scene's end time (a generator)."""
         n = self.scene.numerics
         yield from time_steps(self.problem, state, n.t_end, n.dt, dt_min=n.dt_min or None,
-                              scheme=n.time_scheme, newton=self.newton())
+                              scheme=n.time_scheme, newton=self.newton(), rho_inf=n.rho_inf)
 
     # ------------------------------------------------------------------ run
     def run(self, quiet: bool = True, observers: Sequence = (), resume: State | None = None,

@@ -330,7 +330,7 @@ class ReplayModel(CoupledModel):
             t0 = time.perf_counter()
             try:
                 sub, pr, info = tr.step(sub, cyc.dt, self.displacement_of(x), self.velocity_of(x),
-                                        self.scene.numerics.time_scheme, cache_key=key, newton=newton)
+                                        self.scene.numerics.transport_time_scheme, cache_key=key, newton=newton)
             except RuntimeError as exc:
                 raise StepFailure(f"{exc}; the last good state (t = {last.t:.6g} s) is kept", last,
                                   {"t": state.t + cyc.dt, "transport": str(exc)})

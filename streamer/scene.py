@@ -175,7 +175,14 @@ SCHEMA: dict[str, Any] = {
         "time": {
             "end": _pos(1.0, "s"),
             "dt": _pos(1.0e-2, "s"),
-            "scheme": Key("str", "bdf2", choices=("bdf1", "bdf2")),
+            "scheme": Key("str", "bdf2", choices=("bdf1", "bdf2", "generalized-alpha"),
+                          doc="implicit time scheme: BDF1, BDF2 (second order, L-stable) or, for "
+                          "the FSI and unsteady-flow steps, generalized-alpha (second order, "
+                          "A-stable, the damping set by rho_inf; the substrate's transport on "
+                          "the moving mesh then steps with BDF2)"),
+            "rho_inf": Key("float", 0.5, minimum=0.0, maximum=1.0, exclusive=False,
+                           doc="generalized-alpha: spectral radius at dt -> infinity (1: the "
+                           "midpoint rule, no numerical damping; 0: BDF2)"),
             "dt_min": Key("float", 0.0, minimum=0.0, exclusive=False, unit="s",
                           doc="unsteady: smallest retry step after a failed step (0: dt/64)"),
             "checkpoint_interval": Key("float", 0.0, minimum=0.0, exclusive=False, unit="s",
@@ -241,8 +248,9 @@ class Geometry:
         return {"slab": self.thickness, "disk": self.diameter}.get(self.kind, self.head_diameter)
 
 
-#: (section, key) → the value every run had before the key existed (see Scene.identity_dict)
-KEYS_ADDED_LATER = {("boundaries", "outlet"): "traction-free"}
+#: key path → the value every run had before the key existed (see Scene.identity_dict)
+KEYS_ADDED_LATER = {("boundaries", "outlet"): "traction-free",
+                    ("numerics", "time", "rho_inf"): 0.5}
 
 
 @dataclass(frozen=True)
@@ -296,6 +304,7 @@ class Numerics:
     dt: float
     time_scheme: str
     shock_capturing: bool = True
+    rho_inf: float = 0.5
     max_elements: int = 2_000_000
     dt_min: float = 0.0
     checkpoint_interval: float = 0.0
@@ -308,6 +317,12 @@ class Numerics:
     kick: float = 0.0
     transport_mesh: dict = field(default_factory=dict)
     replay: dict = field(default_factory=dict)
+
+    @property
+    def transport_time_scheme(self) -> str:
+        """The substrate's scheme: the time scheme, but BDF2 under a generalized-α FSI step
+        (the transport on the moving mesh keeps its geometrically conservative BDF form)."""
+        return "bdf2" if self.time_scheme == "generalized-alpha" else self.time_scheme
 
 
 @dataclass(frozen=True)
@@ -332,9 +347,12 @@ class Scene:
         after runs were recorded is left out while it has the value those runs had, so their
         checkpoints, recordings and cached cases stay valid."""
         d = self.to_dict()
-        for (section, key), before in KEYS_ADDED_LATER.items():
-            if d.get(section, {}).get(key) == before:
-                del d[section][key]
+        for path, before in KEYS_ADDED_LATER.items():
+            node = d
+            for part in path[:-1]:
+                node = node.get(part, {})
+            if node.get(path[-1], object()) == before:
+                del node[path[-1]]
         return d
 
     def groups(self) -> dict[str, float]:
@@ -473,6 +491,12 @@ def _cross_checks(d: dict) -> None:
         if d[sec][key] == value:
             raise SceneError(f"{sec}.{key} = {value!r} is not available: {why}")
     kind = g["kind"]
+    moving = kind == "channel" and (p["flow"] == "unsteady" or p["structure"] == "elastic")
+    if n["time"]["scheme"] == "generalized-alpha" and not moving:
+        raise SceneError("numerics.time.scheme = 'generalized-alpha' is not allowed for this scene: "
+                         "it steps the FSI and unsteady-flow problems (a channel scene with "
+                         "physics.flow = 'unsteady' or physics.structure = 'elastic'); expected "
+                         "'bdf1' or 'bdf2'")
     if kind in ("slab", "disk"):
         if p["flow"] != "none":
             raise SceneError(f"physics.flow = {p['flow']!r} is not allowed for geometry.kind = "
@@ -638,7 +662,7 @@ def _build(d: dict) -> Scene:
             biofilm_size=n["mesh"]["biofilm_size"], wake_size=n["mesh"]["wake_size"],
             wake_length=n["mesh"]["wake_length"],
             far_size=n["mesh"]["far_size"], t_end=n["time"]["end"], dt=n["time"]["dt"],
-            time_scheme=n["time"]["scheme"], shock_capturing=n["shock_capturing"],
+            time_scheme=n["time"]["scheme"], rho_inf=n["time"]["rho_inf"], shock_capturing=n["shock_capturing"],
             max_elements=n["mesh"]["max_elements"],
             dt_min=n["time"]["dt_min"], checkpoint_interval=n["time"]["checkpoint_interval"],
             output_interval=n["time"]["output_interval"], fsi_start=n["fsi"]["start"],

@@ -192,25 +192,27 @@ def test_rigid_matches_steady_navier_stokes(th_coarse):
     assert abs(d / d_ref - 1) < 1e-8 and abs(l / l_ref - 1) < 1e-7, (d, d_ref, l, l_ref)
 
 
-def _csm_dynamic(mesh, dt, t_end, ramp=0.0):
+def _csm_dynamic(mesh, dt, t_end, ramp=0.0, scheme="bdf2", rho_inf=0.5):
     """The flag from rest under gravity (switched on over ``ramp`` seconds)."""
     pr = FSIProblem(mesh, None, SolidModel.from_shear(1000.0, 0.5e6, 0.4, gravity=(0.0, -2.0),
                                                       gravity_ramp=ramp))
     st = State(0.0, np.zeros(pr.ndofs), dt)
     nw = NewtonSolver(tol=1e-10)
-    for st in time_steps(pr, st, t_end, dt, newton=nw):
+    for st in time_steps(pr, st, t_end, dt, newton=nw, scheme=scheme, rho_inf=rho_inf):
         pass
     return pr, st
 
 
-def test_bdf2_second_order_in_time(th_coarse):
+@pytest.mark.parametrize("scheme, rho_inf", [("bdf2", None), ("generalized-alpha", 0.5),
+                                             ("generalized-alpha", 0.0)])
+def test_second_order_in_time(th_coarse, scheme, rho_inf):
     """Gravity switched on smoothly over 0.4 s (a smooth solution, so Δt is in the asymptotic
     range): the displacement at t = 0.4 s converges at order 2 ± 0.15 in Δt, measured in the
     max norm against a Δt/16 reference on the same mesh."""
     dts = [0.01, 0.005, 0.0025]
     xs = []
     for dt in dts + [0.01 / 16]:
-        pr, st = _csm_dynamic(th_coarse, dt, 0.4, ramp=0.4)
+        pr, st = _csm_dynamic(th_coarse, dt, 0.4, ramp=0.4, scheme=scheme, rho_inf=rho_inf)
         xs.append(pr.split(st.x)["u"])
     err = np.array([np.abs(x - xs[-1]).max() for x in xs[:-1]])
     p = np.polyfit(np.log(dts), np.log(err), 1)[0]
@@ -218,12 +220,14 @@ def test_bdf2_second_order_in_time(th_coarse):
     assert abs(p - 2.0) < 0.15 and np.all(np.abs(rates - 2.0) < 0.15), (p, rates, err)
 
 
-def test_restart_equals_straight_run(th_coarse):
+@pytest.mark.parametrize("scheme", ["bdf2", "generalized-alpha"])
+def test_restart_equals_straight_run(th_coarse, scheme):
     """N steps, a checkpoint round trip of the state, N more steps = 2N straight steps."""
-    pr, straight = _csm_dynamic(th_coarse, 0.01, 0.1)
-    pr1, half = _csm_dynamic(th_coarse, 0.01, 0.05)
+    pr, straight = _csm_dynamic(th_coarse, 0.01, 0.1, scheme=scheme)
+    pr1, half = _csm_dynamic(th_coarse, 0.01, 0.05, scheme=scheme)
     resumed = State.from_arrays(half.to_arrays())
-    for resumed in time_steps(pr1, resumed, 0.1, 0.01, newton=NewtonSolver(tol=1e-11)):
+    for resumed in time_steps(pr1, resumed, 0.1, 0.01, newton=NewtonSolver(tol=1e-11),
+                              scheme=scheme):
         pass
     assert resumed.step == straight.step
     scale = np.abs(straight.x).max()

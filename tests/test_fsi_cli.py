@@ -134,8 +134,14 @@ def test_fingerprint_ignores_keys_that_do_not_define_the_state():
                  ["numerics.replay.cache=false"], ["numerics.time.end=2.0"]):
         assert scene_fingerprint(load_scene("standard", same)) == base, same
     for other in (["materials.biofilm.youngs_modulus=1000"], ["physics.transport=coupled"],
-                  ["numerics.mesh.interface_size=3e-5"], ["boundaries.outlet=do-nothing"]):
+                  ["numerics.mesh.interface_size=3e-5"], ["boundaries.outlet=do-nothing"],
+                  ['numerics.time.scheme="generalized-alpha"']):
         assert scene_fingerprint(load_scene("standard", other)) != base, other
+    # ρ∞ defines a generalized-α run's state, and nothing of a BDF2 run's
+    ga = ['numerics.time.scheme="generalized-alpha"']
+    assert scene_fingerprint(load_scene("standard", ga + ["numerics.time.rho_inf=0.8"])) != \
+        scene_fingerprint(load_scene("standard", ga))
+    assert scene_fingerprint(load_scene("standard", ["numerics.time.rho_inf=0.8"])) == base
 
 
 def test_a_key_added_later_leaves_older_fingerprints_alone_at_its_old_value():
@@ -152,3 +158,23 @@ def test_a_key_added_later_leaves_older_fingerprints_alone_at_its_old_value():
     assert scene_fingerprint(scene_from_dict(older)) == scene_fingerprint(sc)
     assert "outlet" not in sc.identity_dict()["boundaries"]
     assert sc.identity_dict()["materials"] == sc.to_dict()["materials"]
+    # a nested key (numerics.time.rho_inf) the same way
+    del older["numerics"]["time"]["rho_inf"]
+    assert scene_from_dict(older).identity_dict() == sc.identity_dict()
+    assert "rho_inf" not in sc.identity_dict()["numerics"]["time"]
+    assert "rho_inf" in load_scene("standard", ["numerics.time.rho_inf=0.8"]).identity_dict()["numerics"]["time"]
+
+
+def test_generalized_alpha_is_for_the_fsi_steps_and_its_transport_steps_with_bdf2():
+    from streamer.scene import SceneError, load_scene
+
+    sc = load_scene("standard", ['numerics.time.scheme="generalized-alpha"'])
+    assert sc.numerics.time_scheme == "generalized-alpha" and sc.numerics.transport_time_scheme == "bdf2"
+    assert load_scene("standard").numerics.transport_time_scheme == "bdf2"
+    with pytest.raises(SceneError, match="generalized-alpha.*not allowed"):
+        load_scene("slab-transient", ['numerics.time.scheme="generalized-alpha"'])
+    with pytest.raises(SceneError, match="generalized-alpha.*not allowed"):
+        load_scene("static", ['numerics.time.scheme="generalized-alpha"'])
+    for bad in ("-0.1", "1.5"):
+        with pytest.raises(SceneError, match="rho_inf"):
+            load_scene("standard", [f"numerics.time.rho_inf={bad}"])

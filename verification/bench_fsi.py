@@ -2,6 +2,7 @@
 
     python -m verification.bench_fsi [--case fsi3|standard] [--level quick|documented]
                                       [--steps 40] [--from RUN_DIR] [--newton cost|ratio|fresh]
+                                      [--scheme bdf2|generalized-alpha] [--rho 0.5] [--dt DT]
                                       [--out lessons/verification/generated/bench]
 
 Starts from the steady flow past the rigid body at full inflow (no ramp), so that every step is
@@ -17,7 +18,10 @@ first steps after the steady start) and writes ``bench_fsi_<case>_<level>_from_c
 ``--newton`` picks the factorisation-reuse rule of the Newton solver: ``cost`` (the default of
 every run: chord steps while they are measured to be cheaper), ``ratio`` (a fresh Jacobian after
 any step that contracts by less than 10×) or ``fresh`` (a fresh Jacobian at every iteration);
-a rule other than ``cost`` is added to the file name.
+a rule other than ``cost`` is added to the file name. ``--scheme`` and ``--dt`` step with another
+time scheme (``numerics.time.scheme``, ρ∞ ``--rho``) or step than the scene's — from a checkpoint
+too, which may have been written by either scheme: the state is the same (x_n, x_{n−1}, ∂_t x_n) —
+and add ``_<scheme>_dt<Δt>`` to the file name.
 """
 
 
@@ -52,12 +56,26 @@ LEVELS = {
 #: the Newton solver's reuse rules compared by ``--newton``
 NEWTON_RULES = {"cost": {}, "ratio": {"policy": "ratio", "reuse_ratio": 0.1}, "fresh": {"reuse": False}}
 
+def _time_sets(scheme: str | None, rho_inf: float | None, dt: float | None) -> dict:
+    out = {}
+    if scheme is not None:
+        out["numerics.time.scheme"] = f'"{scheme}"'
+    if rho_inf is not None:
+        out["numerics.time.rho_inf"] = rho_inf
+    if dt is not None:
+        out["numerics.time.dt"] = dt
+    return out
+
+
 def run(case: str = "fsi3", level: str = "quick", steps: int = 40, start_from: str | None = None,
-        newton_rule: str = "cost") -> dict:
+        newton_rule: str = "cost", scheme: str | None = None, rho_inf: float | None = None,
+        dt: float | None = None) -> dict:
     spec = LEVELS[case]
     sets = dict(spec[level])
     if start_from is None:
         sets |= {"boundaries.inlet.ramp": 0.0, "numerics.fsi.start": "steady"}
+    level_sets = dict(sets)
+    sets |= _time_sets(scheme, rho_inf, dt)
     sc = load_scene(spec["scene"], [f"{k}={v}" for k, v in sets.items()])
     if start_from is not None:
         from streamer.observers import load_checkpoint
@@ -69,14 +87,22 @@ def run(case: str = "fsi3", level: str = "quick", steps: int = 40, start_from: s
                              f"folder of a `streamer run {spec['scene']}` at the {level} level")
         saved, fingerprint, _ = load_checkpoint(start_from)
         summary = Path(start_from) / "summary.json"
-        if fingerprint != scene_fingerprint(sc) and summary.exists():
+        # the checkpoint's own time scheme (the state does not depend on which one steps next)
+        ref = sc
+        if summary.exists():
+            import json
+
+            t_rec = json.loads(summary.read_text())["scene"]["numerics"]["time"]
+            ref = load_scene(spec["scene"], [f"{k}={v}" for k, v in (level_sets | _time_sets(
+                t_rec.get("scheme", "bdf2"), t_rec.get("rho_inf"), None)).items()])
+        if fingerprint != scene_fingerprint(ref) and summary.exists():
             # a checkpoint of an older version of the code: its folder's scene, fingerprinted now
             import json
 
             from streamer.scene import scene_from_dict
 
             fingerprint = scene_fingerprint(scene_from_dict(json.loads(summary.read_text())["scene"]))
-        if fingerprint != scene_fingerprint(sc):
+        if fingerprint != scene_fingerprint(ref):
             raise SystemExit(f"bench_fsi: --from {start_from!r} was written by another scene, mesh or "
                              f"physics than {spec['scene']!r} at the {level} level ({LEVELS[case][level]})")
     t0 = time.perf_counter()
@@ -94,7 +120,8 @@ def run(case: str = "fsi3", level: str = "quick", steps: int = 40, start_from: s
     t0 = time.perf_counter()
     n = 0
     t_start = state.t
-    for state in time_steps(pr, state, t_start + steps * dt, dt, newton=nw):
+    for state in time_steps(pr, state, t_start + steps * dt, dt, newton=nw,
+                            scheme=sc.numerics.time_scheme, rho_inf=sc.numerics.rho_inf):
         t1 = time.perf_counter()
         r0 = pr.timings["residual"]
         model.sample(state)
@@ -106,6 +133,8 @@ def run(case: str = "fsi3", level: str = "quick", steps: int = 40, start_from: s
     per_step = wall / n
     return {
         "case": case, "level": level, "scene": sc.name, "dt_s": dt, "steps": n,
+        "time_scheme": sc.numerics.time_scheme,
+        **({"rho_inf": sc.numerics.rho_inf} if sc.numerics.time_scheme == "generalized-alpha" else {}),
         "newton_rule": newton_rule,
         "start": "steady flow, full inflow" if start_from is None else f"checkpoint at t = {t_start:g} s of {start_from}",
         "unknowns": int(pr.free.size), "elements": int(model.mesh.nelements),
@@ -136,12 +165,22 @@ def main(argv=None) -> None:
                     help="start from this run folder's checkpoint (same case and level)")
     ap.add_argument("--newton", choices=sorted(NEWTON_RULES), default="cost",
                     help="the Newton solver's factorisation-reuse rule")
+    ap.add_argument("--scheme", choices=("bdf2", "generalized-alpha"), default=None,
+                    help="time scheme (default: the scene's)")
+    ap.add_argument("--rho", type=float, default=None, help="generalized-alpha: rho_inf")
+    ap.add_argument("--dt", type=float, default=None, help="time step [s] (default: the scene's)")
     ap.add_argument("--out", default="lessons/verification/generated/bench")
     a = ap.parse_args(argv)
     if a.steps < 1:
         ap.error(f"--steps {a.steps}: must be at least 1")
-    res = run(a.case, a.level, a.steps, a.start_from, a.newton)
+    if a.dt is not None and not a.dt > 0:
+        ap.error(f"--dt {a.dt}: must be positive")
+    if a.rho is not None and not 0.0 <= a.rho <= 1.0:
+        ap.error(f"--rho {a.rho}: rho_inf lies in [0, 1]")
+    res = run(a.case, a.level, a.steps, a.start_from, a.newton, a.scheme, a.rho, a.dt)
     suffix = ("" if a.start_from is None else "_from_checkpoint") + ("" if a.newton == "cost" else f"_{a.newton}")
+    if a.scheme is not None or a.dt is not None:
+        suffix += f"_{res['time_scheme']}_dt{res['dt_s']:g}"
     path = Path(a.out) / f"bench_fsi_{a.case}_{a.level}{suffix}.json"
     write_json(path, res)
     w = res["wall_s"]

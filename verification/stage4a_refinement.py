@@ -84,8 +84,9 @@ def same_run(recorded: dict, scene: dict) -> bool:
         if recorded.get(k) != scene.get(k):
             return False
     a, b = recorded["numerics"], scene["numerics"]
+    keys = ("dt", "scheme") + (("rho_inf",) if b["time"].get("scheme") == "generalized-alpha" else ())
     return all(a.get(k) == b.get(k) for k in ("mesh", "fsi", "linear_solver")) and all(
-        a["time"].get(k) == b["time"].get(k) for k in ("dt", "scheme"))
+        a["time"].get(k) == b["time"].get(k) for k in keys)
 
 
 def matches(folder: Path, scene: str, sets: list[str], end: float) -> bool:

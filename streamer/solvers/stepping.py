@@ -11,6 +11,15 @@ Time discretisation: variable-step BDF2 (BDF1 for the first step), for a first-o
     ω = Δt_n / Δt_{n−1},  c0 = (1 + 2ω) / ((1 + ω) Δt_n),
     xh = [−(1 + ω) x_n + ω² / (1 + ω) x_{n−1}] / Δt_n.
 
+The FSI and unsteady-flow steps may instead use the generalized-α method of Jansen, Whiting &
+Hulbert (2000) for first-order systems (``scheme="generalized-alpha"``): second order, A-stable,
+with the damping of the highest resolved frequencies set by ρ∞ ∈ [0, 1] (ρ∞ = 1: the midpoint
+rule, no damping; ρ∞ = 0: as strongly damped as BDF2 at Δt → ∞) and, unlike BDF2, almost no
+damping of the resolved ones. Its residual is evaluated at the intermediate level
+x_{n+α_f}, ∂_t x_{n+α_m}, which is solved for as the unknown; ∂_t x_{n+α_m} = c0 x_{n+α_f} + xh
+is again linear in it, so the same residual and Jacobian serve both schemes (see
+:func:`generalized_alpha_weights`). The state then carries x_{n+1} and ∂_t x_{n+1}.
+
 On a failed step (Newton does not converge, or the problem's ``check`` finds an element about to
 invert) the step is retried with Δt/2 down to ``dt_min``; then :class:`StepFailure` carries the
 diagnosis and the last good state.
@@ -30,7 +39,11 @@ from .newton import NewtonSolver
 
 log = logging.getLogger(__name__)
 
-__all__ = ["State", "StepFailure", "bdf_weights", "predict", "time_steps", "advance"]
+__all__ = ["State", "StepFailure", "bdf_weights", "generalized_alpha_parameters",
+           "generalized_alpha_weights", "predict", "time_steps", "advance", "SCHEMES"]
+
+#: time schemes of :func:`advance`
+SCHEMES = ("bdf1", "bdf2", "generalized-alpha")
 
 
 @dataclass
@@ -106,6 +119,41 @@ def bdf_weights(state: State, dt: float, scheme: str = "bdf2") -> tuple[float, n
     return c0, xh
 
 
+def generalized_alpha_parameters(rho_inf: float) -> tuple[float, float, float]:
+    """(α_m, α_f, γ) of the generalized-α method for first-order systems with spectral radius
+    ρ∞ at Δt → ∞ (Jansen, Whiting & Hulbert 2000): α_m = (3 − ρ∞)/(2(1 + ρ∞)),
+    α_f = 1/(1 + ρ∞), γ = 1/2 + α_m − α_f (second order)."""
+    if not (0.0 <= rho_inf <= 1.0):
+        raise ValueError(f"generalized-alpha: rho_inf = {rho_inf!r} is not allowed: must lie in [0, 1]")
+    am = (3.0 - rho_inf) / (2.0 * (1.0 + rho_inf))
+    af = 1.0 / (1.0 + rho_inf)
+    return am, af, 0.5 + am - af
+
+
+def time_derivative(state: State) -> np.ndarray | None:
+    """∂_t x at ``state`` from the weights it was computed with (None at a start)."""
+    if state.hist is None or "xh" not in state.hist:
+        return None
+    return state.hist["c0"] * state.x + state.hist["xh"]
+
+
+def generalized_alpha_weights(state: State, dt: float, rho_inf: float
+                              ) -> tuple[float, np.ndarray, float]:
+    """(c0, xh, α_f) of one generalized-α step from ``state`` (which must carry ∂_t x_n).
+
+    With the unknown x̃ = x_{n+α_f} = x_n + α_f (x_{n+1} − x_n) and the update
+    x_{n+1} = x_n + Δt ẋ_n + γ Δt (ẋ_{n+1} − ẋ_n), the derivative at the other intermediate
+    level is ẋ_{n+α_m} = ẋ_n + α_m (ẋ_{n+1} − ẋ_n) = c0 x̃ + xh with
+    c0 = α_m / (γ α_f Δt) and xh = (1 − α_m/γ) ẋ_n − c0 x_n.
+    """
+    am, af, gamma = generalized_alpha_parameters(rho_inf)
+    xdot = time_derivative(state)
+    if xdot is None:
+        raise ValueError("generalized-alpha needs the time derivative of the state it starts from")
+    c0 = am / (gamma * af * dt)
+    return c0, (1.0 - am / gamma) * xdot - c0 * state.x, af
+
+
 def predict(state: State, dt: float) -> np.ndarray:
     """Newton's initial guess for x(t + dt): the quadratic through x_{n−1} and x_n with the slope
     ∂_t x_n of the step that made x_n (its BDF weights, ``state.hist``); error O(Δt³), against
@@ -122,16 +170,29 @@ def predict(state: State, dt: float) -> np.ndarray:
     return state.x + dt * xdot + (dt * dt) * curvature
 
 
-def advance(problem, state: State, dt: float, newton: NewtonSolver, scheme: str = "bdf2"
-            ) -> tuple[State | None, dict]:
-    """One implicit step of size ``dt``; returns (new state or None, record)."""
+def advance(problem, state: State, dt: float, newton: NewtonSolver, scheme: str = "bdf2",
+            rho_inf: float = 0.5) -> tuple[State | None, dict]:
+    """One implicit step of size ``dt``; returns (new state or None, record).
+
+    ``scheme="generalized-alpha"`` (with ``rho_inf``) takes a backward-Euler step when the state
+    carries no time derivative (a start), like BDF2 does."""
+    if scheme not in SCHEMES:
+        raise ValueError(f"time scheme {scheme!r} is not one of {SCHEMES}")
     t_new = state.t + dt
-    c0, xh = bdf_weights(state, dt, scheme)
-    hist = {"c0": c0, "xh": xh}
+    alpha = scheme == "generalized-alpha" and time_derivative(state) is not None
     guess = problem.apply_dirichlet(predict(state, dt), t_new)
+    if alpha:
+        c0, xh, af = generalized_alpha_weights(state, dt, rho_inf)
+        t_solve = state.t + af * dt
+        # the intermediate level: the Dirichlet data of x_{n+1} blended like every unknown
+        guess = state.x + af * (guess - state.x)
+    else:
+        c0, xh = bdf_weights(state, dt, "bdf1" if scheme == "generalized-alpha" else scheme)
+        t_solve = t_new
+    hist = {"c0": c0, "xh": xh}
 
     def fun(x, jac):
-        return problem.residual_and_jacobian(x, t_new, hist, jacobian=jac)
+        return problem.residual_and_jacobian(x, t_solve, hist, jacobian=jac)
 
     t0 = time.perf_counter()
     x, rep = newton.solve(fun, guess, problem.free, problem.step_norm)
@@ -139,6 +200,12 @@ def advance(problem, state: State, dt: float, newton: NewtonSolver, scheme: str 
            "converged": rep.converged, "reason": rep.reason, "step_s": time.perf_counter() - t0}
     if not rep.converged:
         return None, rec
+    if alpha:  # x_{n+1} and ∂_t x_{n+1} from the intermediate level
+        am, af, gamma = generalized_alpha_parameters(rho_inf)
+        xdot_n = time_derivative(state)
+        x = state.x + (x - state.x) / af
+        xdot = xdot_n + ((x - state.x) / dt - xdot_n) / gamma
+        hist = {"c0": 0.0, "xh": xdot}
     check = problem.check(x) if hasattr(problem, "check") else {}
     rec.update(check.get("record", {}))
     if not check.get("ok", True):
@@ -152,7 +219,7 @@ def advance(problem, state: State, dt: float, newton: NewtonSolver, scheme: str 
 
 def time_steps(problem, state: State, t_end: float, dt: float, *, dt_min: float | None = None,
                scheme: str = "bdf2", newton: NewtonSolver | None = None,
-               grow_back: bool = True) -> Iterator[State]:
+               grow_back: bool = True, rho_inf: float = 0.5) -> Iterator[State]:
     """Advance ``state`` to ``t_end`` with steps ``dt``, yielding every accepted state.
 
     A failed step is retried with half the step down to ``dt_min`` (default dt/64); after a
@@ -168,7 +235,7 @@ def time_steps(problem, state: State, t_end: float, dt: float, *, dt_min: float 
         h_try = min(h, t_end - state.t)
         retries = []
         while True:
-            new, rec = advance(problem, state, h_try, newton, scheme)
+            new, rec = advance(problem, state, h_try, newton, scheme, rho_inf)
             if new is not None:
                 break
             retries.append({"dt": h_try, **rec})
