@@ -1,6 +1,6 @@
 """Stage 4a: which time scheme the streamer's FSI needs — BDF2 against generalized-α.
 
-    python -m verification.time_scheme_study [--levels 4e-4,2e-4,1e-4] [--rho 0.5]
+    python -m verification.time_scheme_study [--levels 4e-4,2e-4,1e-4] [--rho 0.5] [--bdf2-levels ...]
         [--h 4e-5] [--end 0.25] [--runs results/time-scheme] [--reuse DIR,...] [--out DIR]
     python -m verification.time_scheme_study --render DIR     # rewrite the page from the JSON
 
@@ -49,12 +49,35 @@ def label(scheme: str, rho_inf: float | None) -> str:
     return "BDF2" if scheme == "bdf2" else f"generalized-α, ρ∞ = {rho_inf:g}"
 
 
+def amplification(scheme: str, rho_inf: float | None, omega_dt: float) -> complex:
+    """The principal root of the scheme's step on dx/dt = iω x at ωΔt (modulus < 1: damping)."""
+    z = 1j * omega_dt
+    if scheme == "bdf2":
+        return max(np.roots([1.5 - z, -2.0, 0.5]), key=abs)
+    from streamer.solvers.stepping import generalized_alpha_parameters
+
+    am, af, g = generalized_alpha_parameters(rho_inf)
+    # (x_{n+1}, Δt ẋ_{n+1}) from (x_n, Δt ẋ_n): α_m ẋ_{n+1} + (1 − α_m) ẋ_n = iω (α_f x_{n+1} + (1 − α_f) x_n),
+    # x_{n+1} = x_n + Δt ((1 − γ) ẋ_n + γ ẋ_{n+1})
+    A = np.array([[-z * af, am], [1.0, -g]])
+    B = np.array([[z * (1 - af), -(1 - am)], [1.0, 1 - g]])
+    return max(np.linalg.eigvals(np.linalg.solve(A, B)), key=lambda r: abs(r) if abs(r - 1) < 0.9 else 0)
+
+
+def loss_per_period(scheme: str, rho_inf: float | None, frequency: float, dt: float) -> float:
+    """The share of an oscillation's amplitude the scheme's step removes per period at
+    ``frequency`` [Hz] (linear theory: 1 − |r|^N, N = 1/(f Δt) steps per period)."""
+    r = amplification(scheme, rho_inf, 2 * np.pi * frequency * dt)
+    return float(1.0 - abs(r) ** (1.0 / (frequency * dt)))
+
+
 def run(levels: list[float], schemes: list[tuple[str, float | None]], h: float = QUICK_H,
-        end: float = 0.25, runs: Path = Path("results/time-scheme"), reuse: tuple[Path, ...] = ()) -> dict:
+        end: float = 0.25, runs: Path = Path("results/time-scheme"), reuse: tuple[Path, ...] = (),
+        bdf2_levels: list[float] | None = None) -> dict:
     out = {"scene": "standard", "h": h, "end": end, "levels": levels, "series": []}
     for scheme, rho in schemes:
         rows = []
-        for dt in levels:
+        for dt in (bdf2_levels or levels) if scheme == "bdf2" else levels:
             sets = level_sets("dt", dt, h, dt, end) + scheme_sets(scheme, rho) + \
                 ["numerics.replay.record_window=0.025"]
             tag = "bdf2" if scheme == "bdf2" else f"ga{rho:g}"
@@ -64,6 +87,9 @@ def run(levels: list[float], schemes: list[tuple[str, float | None]], h: float =
             keep = s["t"] <= end + 1e-9
             row["newton_per_step"] = float(np.mean(s["newton_iterations"][keep][1:]))
             row["min_per_sim_s"] = row["s_per_step"] / dt / 60.0
+            row["steps_per_period"] = 1.0 / (row["frequency"] * dt) if np.isfinite(row["frequency"]) else np.nan
+            row["loss_per_period"] = (loss_per_period(scheme, rho, row["frequency"], dt)
+                                      if np.isfinite(row["frequency"]) else np.nan)
             rows.append(row)
             print(f"{label(scheme, rho)}, dt {dt:g}: {how} {folder}: f = {row['frequency']:.5g} Hz, "
                   f"A = {row['amplitude'] * 1e6:.4g} µm, {row['s_per_step']:.3g} s/step", flush=True)
@@ -92,19 +118,23 @@ def markdown(res: dict) -> str:
     lines = [f"**The streamer's tip under Δt refinement, BDF2 and generalized-α** (standard scene, "
              f"kicked steady start, FSI mesh h = {res['h']:g} m on the biofilm, tip motion over the last "
              f"period before t = {res['end']:g} s; s/step and minutes per simulated second on a 2-core "
-             "machine, one thread per run, two runs at a time"
+             "machine, one thread per run, two runs at a time; the scheme's damping per period: the share of an "
+             "oscillation's amplitude its step removes per period at the run's frequency, linear theory "
+             "1 − |r(iωΔt)|^N, `amplification`"
              + (f"; Δ: difference from the finest generalized-α run (ρ∞ = {ref and _ref_rho(res)}, "
                 f"Δt = {ref['dt']:g} s)" if ref else "") + ")", "",
-             "| scheme | Δt [s] | frequency [Hz] | amplitude [µm] | Δf | ΔA | Newton its/step | s/step | "
-             "min per sim. s | limit cycle | min det F |",
-             "|---|---|---|---|---|---|---|---|---|---|---|"]
+             "| scheme | Δt [s] | steps per period | scheme's damping per period | frequency [Hz] | "
+             "amplitude [µm] | Δf | ΔA | Newton its/step | s/step | min per sim. s | limit cycle | min det F |",
+             "|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for s in res["series"]:
         for r in sorted(s["rows"], key=lambda r: -r["dt"]):
             df = da = "—"
             if ref is not None:
                 df = f"{100 * (r['frequency'] / ref['frequency'] - 1):+.2f} %"
                 da = f"{100 * (r['amplitude'] / ref['amplitude'] - 1):+.1f} %"
-            lines.append(f"| {s['label']} | {r['dt']:g} | {r['frequency']:.2f} | {r['amplitude'] * 1e6:.2f} | "
+            lines.append(f"| {s['label']} | {r['dt']:g} | {r.get('steps_per_period', np.nan):.1f} | "
+                         f"{100 * r.get('loss_per_period', np.nan):.2g} % | "
+                         f"{r['frequency']:.2f} | {r['amplitude'] * 1e6:.2f} | "
                          f"{df} | {da} | {r['newton_per_step']:.2f} | {r['s_per_step']:.3g} | "
                          f"{r['min_per_sim_s']:.1f} | {'yes' if r['periodic'] else 'no'} | "
                          f"{r['min_det_fluid']:.3f} |")
@@ -146,9 +176,16 @@ def figure(res: dict, path: Path) -> None:
         ax[2].plot(wall, A, "o-", label=s["label"])
     ax[0].set(xlabel="Δt [ms]", ylabel="tip amplitude [µm]", xscale="log")
     ax[1].set(xlabel="Δt [ms]", ylabel="tip frequency [Hz]", xscale="log")
-    ax[2].set(xlabel="wall time [min per simulated second]", ylabel="tip amplitude [µm]", xscale="log")
+    ax[2].set(xlabel="wall time [min per simulated second]", ylabel="tip amplitude [µm]", xlim=(0, None))
+    from matplotlib.ticker import NullFormatter, ScalarFormatter
+
+    levels = sorted({r["dt"] * 1e3 for s in res["series"] for r in s["rows"]})
     for a in ax:
         a.grid(True, which="both", alpha=0.3)
+        a.xaxis.set_minor_formatter(NullFormatter())
+        a.xaxis.set_major_formatter(ScalarFormatter())
+    for a in ax[:2]:
+        a.set_xticks(levels)
     ax[0].legend(fontsize=8)
     fig.savefig(path, dpi=120)
     plt.close(fig)
@@ -171,6 +208,7 @@ def main(argv=None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--levels", default="4e-4,2e-4,1e-4", help="Δt levels [s], comma-separated")
     ap.add_argument("--rho", default="0.5", help="ρ∞ of the generalized-α series, comma-separated")
+    ap.add_argument("--bdf2-levels", default="", help="the BDF2 series' Δt levels (default: --levels)")
     ap.add_argument("--no-bdf2", action="store_true", help="leave the BDF2 series out")
     ap.add_argument("--h", type=float, default=QUICK_H)
     ap.add_argument("--end", type=float, default=0.25)
@@ -183,14 +221,16 @@ def main(argv=None) -> None:
         render(Path(a.render))
         return
     levels = [float(v) for v in a.levels.split(",")]
+    bdf2_levels = [float(v) for v in a.bdf2_levels.split(",") if v] or None
     rhos = [float(v) for v in a.rho.split(",") if v]
     for r in rhos:
         if not 0.0 <= r <= 1.0:
             ap.error(f"--rho {r:g} is not allowed: rho_inf lies in [0, 1]")
-    if any(v <= 0 or v >= a.end for v in levels):
+    if any(v <= 0 or v >= a.end for v in levels + (bdf2_levels or [])):
         ap.error(f"--levels {a.levels} is not allowed: each Δt must lie in (0, --end)")
     schemes = ([] if a.no_bdf2 else [("bdf2", None)]) + [("generalized-alpha", r) for r in rhos]
-    res = run(levels, schemes, a.h, a.end, Path(a.runs), tuple(Path(p) for p in a.reuse.split(",") if p))
+    res = run(levels, schemes, a.h, a.end, Path(a.runs), tuple(Path(p) for p in a.reuse.split(",") if p),
+              bdf2_levels)
     write(res, Path(a.out))
     print(markdown(res))
 
