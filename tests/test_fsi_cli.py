@@ -28,12 +28,15 @@ def test_run_csm1_steady(tmp_path):
     assert "flow" not in s["unknowns"] and (out / "deformed_mesh.png").exists()
 
 
-def test_csm3_checkpoint_resume_equals_straight_run(tmp_path):
-    """N steps, --resume, N more steps: the same series as 2N straight steps.
+@pytest.mark.parametrize("scheme", ["bdf2", "generalized-alpha"])
+def test_csm3_checkpoint_resume_equals_straight_run(tmp_path, scheme):
+    """N steps, --resume, N more steps: the same series as 2N straight steps (generalized-α: the
+    checkpoint carries ∂_t x, which its next step needs).
 
     A resumed run starts with a fresh factorisation where the straight run reuses an old one, so
     the two agree to the Newton tolerance (1e-10 here), not to the last bit."""
-    common = ["--quiet", "--set", "numerics.time.dt=0.01", "--set", "numerics.fsi.newton_tol=1e-10"] + COARSE_TH
+    common = ["--quiet", "--set", "numerics.time.dt=0.01", "--set", "numerics.fsi.newton_tol=1e-10",
+              "--set", f'numerics.time.scheme="{scheme}"'] + COARSE_TH
     straight, part = tmp_path / "straight", tmp_path / "part"
     assert main(["run", "turek-hron-csm3", "--out", str(straight), "--set", "numerics.time.end=0.2"] + common) == 0
     assert main(["run", "turek-hron-csm3", "--out", str(part), "--set", "numerics.time.end=0.1"] + common) == 0

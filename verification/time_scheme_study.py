@@ -14,7 +14,7 @@ generalized-α method (Jansen, Whiting & Hulbert 2000; ``numerics.time.scheme =
 less, and its high-frequency damping is chosen with ρ∞ (``numerics.time.rho_inf``).
 
 Each scheme runs the standard scene (kicked steady start) on the quick FSI mesh (``--h`` on the
-biofilm, :func:`verification.stage4a_refinement.level_sets`) at each Δt to ``--end``, as a
+biofilm, :func:`verification.stage4a_refinement.level_sets`; ``--h 0``: the scene's own mesh) at each Δt to ``--end``, as a
 ``streamer run`` into ``RUNS/<scheme>-dt<Δt>`` (or a ``--reuse`` folder holding the same run).
 The tip's frequency and amplitude over the last period before ``--end``, per scheme, go to
 :func:`verification.convergence.mesh_band` (formal order 2); the table adds the cost (s per
@@ -78,8 +78,10 @@ def run(levels: list[float], schemes: list[tuple[str, float | None]], h: float =
     for scheme, rho in schemes:
         rows = []
         for dt in (bdf2_levels or levels) if scheme == "bdf2" else levels:
-            sets = level_sets("dt", dt, h, dt, end) + scheme_sets(scheme, rho) + \
-                ["numerics.replay.record_window=0.025"]
+            sets = level_sets("dt", dt, h if h > 0 else 1.0, dt, end)
+            if h <= 0:  # the scene's own (shipped) mesh
+                sets = [x for x in sets if not x.startswith("numerics.mesh.")]
+            sets += scheme_sets(scheme, rho) + ["numerics.replay.record_window=0.025"]
             tag = "bdf2" if scheme == "bdf2" else f"ga{rho:g}"
             folder, how = ensure_level(Path(runs) / f"{tag}-dt{dt:g}", "standard", sets, end, list(reuse))
             row = {"dt": dt, "how": how, **analyse_level(folder, end)}
@@ -116,7 +118,9 @@ def _reference(res: dict) -> dict | None:
 def markdown(res: dict) -> str:
     ref = _reference(res)
     lines = [f"**The streamer's tip under Δt refinement, BDF2 and generalized-α** (standard scene, "
-             f"kicked steady start, FSI mesh h = {res['h']:g} m on the biofilm, tip motion over the last "
+             "kicked steady start, " + (f"FSI mesh h = {res['h']:g} m on the biofilm" if res["h"] > 0 else
+                                        f"the scene's own FSI mesh ({_scene_h(res) * 1e6:g} µm on the biofilm)")
+             + ", tip motion over the last "
              f"period before t = {res['end']:g} s; s/step and minutes per simulated second on a 2-core "
              "machine, one thread per run, two runs at a time; the scheme's damping per period: the share of an "
              "oscillation's amplitude its step removes per period at the run's frequency, linear theory "
@@ -151,6 +155,12 @@ def markdown(res: dict) -> str:
         for r in s["rows"]:
             lines.append(f"- {s['label']}, Δt {r['dt']:g} s: `{r['command']}`")
     return "\n".join(lines)
+
+
+def _scene_h(res: dict) -> float:
+    from streamer.scene import load_scene
+
+    return load_scene(res["scene"]).numerics.interface_size
 
 
 def _ref_rho(res: dict) -> str:
@@ -210,7 +220,8 @@ def main(argv=None) -> None:
     ap.add_argument("--rho", default="0.5", help="ρ∞ of the generalized-α series, comma-separated")
     ap.add_argument("--bdf2-levels", default="", help="the BDF2 series' Δt levels (default: --levels)")
     ap.add_argument("--no-bdf2", action="store_true", help="leave the BDF2 series out")
-    ap.add_argument("--h", type=float, default=QUICK_H)
+    ap.add_argument("--h", type=float, default=QUICK_H,
+                    help="FSI mesh size on the biofilm [m] (the others scale with it); 0: the scene's own mesh")
     ap.add_argument("--end", type=float, default=0.25)
     ap.add_argument("--runs", default="results/time-scheme", help="folder for the run folders")
     ap.add_argument("--reuse", default="", help="comma-separated run folders that may serve as levels")

@@ -13,9 +13,9 @@ Time discretisation: variable-step BDF2 (BDF1 for the first step), for a first-o
 
 The FSI and unsteady-flow steps may instead use the generalized-α method of Jansen, Whiting &
 Hulbert (2000) for first-order systems (``scheme="generalized-alpha"``): second order, A-stable,
-with the damping of the highest resolved frequencies set by ρ∞ ∈ [0, 1] (ρ∞ = 1: the midpoint
-rule, no damping; ρ∞ = 0: as strongly damped as BDF2 at Δt → ∞) and, unlike BDF2, almost no
-damping of the resolved ones. Its residual is evaluated at the intermediate level
+with the damping of the unresolved frequencies set by ρ∞ ∈ [0, 1], the spectral radius at
+Δt → ∞ (ρ∞ = 1: the midpoint rule, no damping; ρ∞ = 0: BDF2 itself, step for step) and, for
+ρ∞ > 0, far less damping of the resolved ones than BDF2's (ωΔt)⁴/4 per step. Its residual is evaluated at the intermediate level
 x_{n+α_f}, ∂_t x_{n+α_m}, which is solved for as the unknown; ∂_t x_{n+α_m} = c0 x_{n+α_f} + xh
 is again linear in it, so the same residual and Jacobian serve both schemes (see
 :func:`generalized_alpha_weights`). The state then carries x_{n+1} and ∂_t x_{n+1}.
@@ -40,7 +40,8 @@ from .newton import NewtonSolver
 log = logging.getLogger(__name__)
 
 __all__ = ["State", "StepFailure", "bdf_weights", "generalized_alpha_parameters",
-           "generalized_alpha_weights", "predict", "time_steps", "advance", "SCHEMES"]
+           "generalized_alpha_weights", "time_derivative", "predict", "time_steps", "advance",
+           "SCHEMES"]
 
 #: time schemes of :func:`advance`
 SCHEMES = ("bdf1", "bdf2", "generalized-alpha")
