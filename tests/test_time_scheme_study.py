@@ -50,3 +50,14 @@ def test_the_damping_column_is_each_scheme_s_linear_theory():
     assert 0 < ts.loss_per_period("generalized-alpha", 0.5, f, dt) < 0.1 * bdf2
     w = 2 * 3.141592653589793 * f * dt  # BDF2: 1 − |r| ≈ (ωΔt)⁴/4 per step for small ωΔt
     assert abs(bdf2 - (1 - (1 - w**4 / 4) ** (1 / (f * dt)))) < 0.15 * bdf2
+
+
+def test_the_bench_table_reads_the_benchmark_files(tmp_path):
+    b = {"level": "quick", "unknowns": 34299, "time_scheme": "generalized-alpha", "rho_inf": 0.5,
+         "dt_s": 4e-4, "steps": 10, "start": "checkpoint at t = 0.25 s of runs/x",
+         "wall_s": {"per_step": 0.5, "factorization": 1.0, "back_solve": 2.0, "residual_assembly": 0.5,
+                    "jacobian_assembly": 0.5},
+         "counts": {"newton_iterations": 70, "factorizations": 12}, "minutes_per_simulated_second": 20.8}
+    (tmp_path / "b.json").write_text(json.dumps(b))
+    md = ts.bench_markdown([tmp_path / "b.json"])
+    assert "| quick | 34299 | generalized-α, ρ∞ = 0.5 | 0.0004 | 10 | 7.00 | 1.20 | 0.500 | 0.100 | 0.200 | 0.100 | 20.8 |" in md
