@@ -71,16 +71,21 @@ REPORT_FILE = "cycle.json"
 def motion_definition(scene: Scene) -> dict:
     """What defines the FSI motion of a scene (and so whether a recording fits it): geometry,
     flow / structure switches, boundaries, fluid and biofilm materials, the FSI mesh and
-    numerics, the time step and scheme — not the substrate, transport or output keys."""
+    numerics, the time step and scheme (and ρ∞ for generalized-α: the key does not enter a BDF2
+    recording's definition, which stays what it was before the scheme existed) — not the
+    substrate, transport or output keys."""
     d = scene.to_dict()
     n = d["numerics"]
+    time_keys = {"dt": n["time"]["dt"], "scheme": n["time"]["scheme"]}
+    if n["time"]["scheme"] == "generalized-alpha":
+        time_keys["rho_inf"] = n["time"]["rho_inf"]
     return {
         "geometry": d["geometry"],
         "physics": {k: d["physics"][k] for k in ("flow", "structure")},
         "boundaries": {k: v for k, v in d["boundaries"].items() if k != "surface"},
         "materials": {k: d["materials"][k] for k in ("fluid", "biofilm") if k in d["materials"]},
         "numerics": {"mesh": n["mesh"], "fsi": n["fsi"], "linear_solver": n["linear_solver"],
-                     "dt": n["time"]["dt"], "scheme": n["time"]["scheme"]},
+                     **time_keys},
     }
 
 

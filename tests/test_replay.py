@@ -188,3 +188,19 @@ def test_a_growing_motion_is_closed_into_a_period_without_a_seam():
     rate = (np.roll(u_c, -1) - np.roll(u_c, 1)) / (2 * h)
     v_c = cyc.states[:, 0]
     assert np.abs(rate - v_c).max() <= 2 * (w * h) ** 2 / 6 * np.abs(v_c).max()
+
+
+def test_the_motion_definition_holds_rho_inf_for_generalized_alpha_only():
+    from streamer.replay import _fingerprint, motion_definition
+
+    def definition(*sets):
+        return motion_definition(load_scene("standard", list(sets)))
+
+    bdf2 = definition()
+    assert "rho_inf" not in bdf2["numerics"]  # a BDF2 recording's fingerprint is what it was
+    assert definition("numerics.time.rho_inf=0.8") == bdf2  # ρ∞ does nothing under BDF2
+    ga = 'numerics.time.scheme="generalized-alpha"'
+    assert definition(ga)["numerics"]["rho_inf"] == 0.5
+    # a recording at one ρ∞ does not drive a replay at another
+    assert _fingerprint(definition(ga)) != _fingerprint(definition(ga, "numerics.time.rho_inf=0.8"))
+    assert _fingerprint(definition(ga)) != _fingerprint(bdf2)
