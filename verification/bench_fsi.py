@@ -151,7 +151,9 @@ def run(case: str = "fsi3", level: str = "quick", steps: int = 40, start_from: s
         "minutes_per_simulated_second": per_step / dt / 60.0,
         "peak_rss_mib": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0,
         "machine": {"cpus": os.cpu_count(), "python": platform.python_version(),
-                    "load_average_1min": os.getloadavg()[0]},
+                    "load_average_1min": os.getloadavg()[0],
+                    "threads": {k: os.environ.get(k) for k in ("OMP_NUM_THREADS", "MKL_NUM_THREADS",
+                                                                 "OPENBLAS_NUM_THREADS", "KMP_BLOCKTIME")}},
         "mesh_motion": "inside the monolithic Newton system (no separate solve)",
     }
 

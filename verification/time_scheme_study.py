@@ -71,10 +71,15 @@ def loss_per_period(scheme: str, rho_inf: float | None, frequency: float, dt: fl
     return float(1.0 - abs(r) ** (1.0 / (frequency * dt)))
 
 
+#: how the runs shared the machine (the page's caption says so: wall times depend on it)
+CONDITIONS = "one thread per run, two runs at a time"
+
+
 def run(levels: list[float], schemes: list[tuple[str, float | None]], h: float = QUICK_H,
         end: float = 0.25, runs: Path = Path("results/time-scheme"), reuse: tuple[Path, ...] = (),
-        bdf2_levels: list[float] | None = None) -> dict:
-    out = {"scene": "standard", "h": h, "end": end, "levels": levels, "series": []}
+        bdf2_levels: list[float] | None = None, conditions: str = CONDITIONS) -> dict:
+    out = {"scene": "standard", "h": h, "end": end, "levels": levels, "conditions": conditions,
+           "series": []}
     for scheme, rho in schemes:
         rows = []
         for dt in (bdf2_levels or levels) if scheme == "bdf2" else levels:
@@ -122,7 +127,7 @@ def markdown(res: dict) -> str:
                                         f"the scene's own FSI mesh ({_scene_h(res) * 1e6:g} µm on the biofilm)")
              + ", tip motion over the last "
              f"period before t = {res['end']:g} s; s/step and minutes per simulated second on a 2-core "
-             "machine, one thread per run, two runs at a time; the scheme's damping per period: the share of an "
+             "machine, " + res.get("conditions", CONDITIONS) + "; the scheme's damping per period: the share of an "
              "oscillation's amplitude its step removes per period at the run's frequency, linear theory "
              "1 − |r(iωΔt)|^N, `amplification`"
              + (f"; Δ: difference from the finest generalized-α run (ρ∞ = {ref and _ref_rho(res)}, "
@@ -221,7 +226,11 @@ def bench_markdown(paths: list[Path]) -> str:
     for r in rows:
         lines.append(f"| {r[0]} | {r[1]} | {r[2]} | {r[3]:g} | {r[4]} | {r[5]:.2f} | {r[6]:.2f} | "
                      f"{r[7]:.3f} | {r[8]:.3f} | {r[9]:.3f} | {r[10]:.3f} | {r[11]:.1f} | `{r[12]}` |")
-    lines += ["", "Starts: " + "; ".join(f"`{r[12]}`: {r[13]}" for r in rows)]
+    starts: dict[str, list[str]] = {}
+    for r in rows:
+        starts.setdefault(r[13], []).append(r[0])
+    lines += ["", "Starts: " + "; ".join(
+        f"{', '.join(dict.fromkeys(levels))} rows: {start}" for start, levels in starts.items())]
     return "\n".join(lines)
 
 
@@ -250,6 +259,8 @@ def main(argv=None) -> None:
     ap.add_argument("--runs", default="results/time-scheme", help="folder for the run folders")
     ap.add_argument("--reuse", default="", help="comma-separated run folders that may serve as levels")
     ap.add_argument("--out", default="lessons/verification/generated/time_scheme")
+    ap.add_argument("--conditions", default=CONDITIONS,
+                    help=f"how the runs shared the machine, for the caption (default: {CONDITIONS!r})")
     ap.add_argument("--render", metavar="DIR", help="only rewrite the page of DIR from its JSON")
     ap.add_argument("--bench", nargs="+", metavar="JSON", help="only tabulate these verification.bench_fsi "
                     "results (into OUT/time_scheme_bench.md)")
@@ -275,7 +286,7 @@ def main(argv=None) -> None:
         ap.error(f"--levels {a.levels} is not allowed: each Δt must lie in (0, --end)")
     schemes = ([] if a.no_bdf2 else [("bdf2", None)]) + [("generalized-alpha", r) for r in rhos]
     res = run(levels, schemes, a.h, a.end, Path(a.runs), tuple(Path(p) for p in a.reuse.split(",") if p),
-              bdf2_levels)
+              bdf2_levels, a.conditions)
     write(res, Path(a.out))
     print(markdown(res))
 
