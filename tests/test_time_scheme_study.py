@@ -60,4 +60,5 @@ def test_the_bench_table_reads_the_benchmark_files(tmp_path):
          "counts": {"newton_iterations": 70, "factorizations": 12}, "minutes_per_simulated_second": 20.8}
     (tmp_path / "b.json").write_text(json.dumps(b))
     md = ts.bench_markdown([tmp_path / "b.json"])
-    assert "| quick | 34299 | generalized-α, ρ∞ = 0.5 | 0.0004 | 10 | 7.00 | 1.20 | 0.500 | 0.100 | 0.200 | 0.100 | 20.8 |" in md
+    assert "| quick (34299) | GA ρ∞ = 0.5 | 0.0004 | 10 | 7.00 | 1.20 | 0.500 | 0.100 | 0.200 | 0.100 | 20.8 |" in md
+    assert "`b.json`" in md and "checkpoint at t = 0.25 s of runs/x" in md

@@ -220,15 +220,19 @@ def bench_markdown(paths: list[Path]) -> str:
                      (w["residual_assembly"] + w["jacobian_assembly"]) / n,
                      b["minutes_per_simulated_second"], Path(p).name, b["start"]))
     rows.sort(key=lambda r: (r[1], r[2], -r[3]))
-    lines = ["| mesh | unknowns | scheme | Δt [s] | steps | Newton its/step | factorisations/step | "
-             "s/step | factorisation | back-solves | assembly | min per sim. s | file |",
-             "|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
+    lines = ["| mesh (unknowns) | scheme | Δt [s] | steps | Newton its | factorisations | s/step | "
+             "factorising | back-solves | assembly | min/sim. s |",
+             "|---|---|---|---|---|---|---|---|---|---|---|"]
     for r in rows:
-        lines.append(f"| {r[0]} | {r[1]} | {r[2]} | {r[3]:g} | {r[4]} | {r[5]:.2f} | {r[6]:.2f} | "
-                     f"{r[7]:.3f} | {r[8]:.3f} | {r[9]:.3f} | {r[10]:.3f} | {r[11]:.1f} | `{r[12]}` |")
+        lines.append(f"| {r[0]} ({r[1]}) | {r[2].replace('generalized-α, ', 'GA ')} | {r[3]:g} | {r[4]} | "
+                     f"{r[5]:.2f} | {r[6]:.2f} | {r[7]:.3f} | {r[8]:.3f} | {r[9]:.3f} | {r[10]:.3f} | "
+                     f"{r[11]:.1f} |")
+    lines += ["", "Per step: Newton iterations, factorisations, and the seconds of the step, of its "
+              "factorisations, back-solves and assembly (residuals and Jacobians); GA: generalized-α."]
     starts: dict[str, list[str]] = {}
     for r in rows:
         starts.setdefault(r[13], []).append(r[0])
+    lines += ["", "Files, in the order of the rows: " + ", ".join(f"`{r[12]}`" for r in rows) + "."]
     lines += ["", "Starts: " + "; ".join(
         f"{', '.join(dict.fromkeys(levels))} rows: {start}" for start, levels in starts.items())]
     return "\n".join(lines)
