@@ -67,6 +67,38 @@ def _time_sets(scheme: str | None, rho_inf: float | None, dt: float | None) -> d
     return out
 
 
+def checkpoint_state(start_from, case: str, level: str, sc, level_sets: dict):
+    """The state in the checkpoint of ``start_from``, after checking that the run was made with
+    the scene ``sc`` of this case and level (its mesh and physics; the checkpoint's own time
+    scheme, read from its ``summary.json``: the state does not depend on which scheme steps
+    next). ``level_sets``: the level's settings without the time scheme. SystemExit otherwise."""
+    import json
+
+    from streamer.fsi_model import scene_fingerprint
+    from streamer.observers import load_checkpoint
+    from streamer.scene import scene_from_dict
+
+    spec = LEVELS[case]
+    if not (Path(start_from) / "checkpoint.npz").exists():
+        raise SystemExit(f"--from {str(start_from)!r} holds no checkpoint.npz; expected the "
+                         f"folder of a `streamer run {spec['scene']}` at the {level} level")
+    saved, fingerprint, _ = load_checkpoint(start_from)
+    summary = Path(start_from) / "summary.json"
+    ref = sc
+    if summary.exists():
+        recorded = json.loads(summary.read_text())["scene"]
+        t_rec = recorded["numerics"]["time"]
+        ref = load_scene(spec["scene"], [f"{k}={v}" for k, v in (level_sets | _time_sets(
+            t_rec.get("scheme", "bdf2"), t_rec.get("rho_inf"), None)).items()])
+        if fingerprint != scene_fingerprint(ref):
+            # a checkpoint of an older version of the code: its folder's scene, fingerprinted now
+            fingerprint = scene_fingerprint(scene_from_dict(recorded))
+    if fingerprint != scene_fingerprint(ref):
+        raise SystemExit(f"--from {str(start_from)!r} was written by another scene, mesh or "
+                         f"physics than {spec['scene']!r} at the {level} level ({spec[level]})")
+    return saved
+
+
 def run(case: str = "fsi3", level: str = "quick", steps: int = 40, start_from: str | None = None,
         newton_rule: str = "cost", scheme: str | None = None, rho_inf: float | None = None,
         dt: float | None = None) -> dict:
@@ -77,34 +109,7 @@ def run(case: str = "fsi3", level: str = "quick", steps: int = 40, start_from: s
     level_sets = dict(sets)
     sets |= _time_sets(scheme, rho_inf, dt)
     sc = load_scene(spec["scene"], [f"{k}={v}" for k, v in sets.items()])
-    if start_from is not None:
-        from streamer.observers import load_checkpoint
-        from streamer.fsi_model import scene_fingerprint
-
-        ckpt = Path(start_from) / "checkpoint.npz"
-        if not ckpt.exists():
-            raise SystemExit(f"bench_fsi: --from {start_from!r} holds no checkpoint.npz; expected the "
-                             f"folder of a `streamer run {spec['scene']}` at the {level} level")
-        saved, fingerprint, _ = load_checkpoint(start_from)
-        summary = Path(start_from) / "summary.json"
-        # the checkpoint's own time scheme (the state does not depend on which one steps next)
-        ref = sc
-        if summary.exists():
-            import json
-
-            t_rec = json.loads(summary.read_text())["scene"]["numerics"]["time"]
-            ref = load_scene(spec["scene"], [f"{k}={v}" for k, v in (level_sets | _time_sets(
-                t_rec.get("scheme", "bdf2"), t_rec.get("rho_inf"), None)).items()])
-        if fingerprint != scene_fingerprint(ref) and summary.exists():
-            # a checkpoint of an older version of the code: its folder's scene, fingerprinted now
-            import json
-
-            from streamer.scene import scene_from_dict
-
-            fingerprint = scene_fingerprint(scene_from_dict(json.loads(summary.read_text())["scene"]))
-        if fingerprint != scene_fingerprint(ref):
-            raise SystemExit(f"bench_fsi: --from {start_from!r} was written by another scene, mesh or "
-                             f"physics than {spec['scene']!r} at the {level} level ({LEVELS[case][level]})")
+    saved = checkpoint_state(start_from, case, level, sc, level_sets) if start_from is not None else None
     t0 = time.perf_counter()
     model = build_fsi_model(sc)
     t_build = time.perf_counter() - t0

@@ -42,22 +42,18 @@ def guesses(state, dt: float) -> dict[str, np.ndarray]:
 def run(start_from: Path, level: str = "quick", steps: int = 8, scheme: str = "generalized-alpha",
         rho_inf: float = 0.5, dt: float = 4e-4) -> dict:
     from streamer.fsi_model import build_fsi_model
-    from streamer.observers import load_checkpoint
     from streamer.scene import load_scene
     from streamer.solvers.newton import NewtonSolver
     from streamer.solvers.stepping import time_steps
 
-    from .bench_fsi import LEVELS, _time_sets
+    from .bench_fsi import LEVELS, _time_sets, checkpoint_state
 
-    sets = dict(LEVELS["standard"][level]) | _time_sets(scheme, rho_inf if scheme == "generalized-alpha"
-                                                         else None, dt)
+    level_sets = dict(LEVELS["standard"][level])
+    sets = level_sets | _time_sets(scheme, rho_inf if scheme == "generalized-alpha" else None, dt)
     sc = load_scene("standard", [f"{k}={v}" for k, v in sets.items()])
+    state = checkpoint_state(start_from, "standard", level, sc, level_sets)
     model = build_fsi_model(sc)
     pr = model.problem
-    state = load_checkpoint(start_from)[0]
-    if state.x.size != pr.ndofs:
-        raise SystemExit(f"predictor_error: --from {str(start_from)!r} holds a state of {state.x.size} "
-                         f"unknowns, the {level} level has {pr.ndofs}: a run of another mesh")
     newton = NewtonSolver(sc.numerics.linear_solver, tol=1e-9, maxit=30)
     rows, prev = [], state
     for new in time_steps(pr, state, state.t + steps * dt, dt, newton=newton, scheme=scheme,
@@ -90,8 +86,6 @@ def main(argv=None) -> None:
     if a.steps < 1 or not a.dt > 0 or not 0 <= a.rho <= 1:
         ap.error(f"--steps {a.steps}, --dt {a.dt:g}, --rho {a.rho:g}: expected steps >= 1, dt > 0, "
                  "rho in [0, 1]")
-    if not (Path(a.start_from) / "checkpoint.npz").exists():
-        ap.error(f"--from {a.start_from!r} holds no checkpoint.npz")
     res = run(Path(a.start_from), a.level, a.steps, a.scheme, a.rho, a.dt)
     out = Path(a.out)
     out.mkdir(parents=True, exist_ok=True)

@@ -211,28 +211,28 @@ def bench_markdown(paths: list[Path]) -> str:
     rows = []
     for p in paths:
         b = json.loads(Path(p).read_text())
-        w, c = b["wall_s"], b["counts"]
-        n = b["steps"]
-        scheme = b.get("time_scheme", "bdf2")
-        rows.append((b["level"], b["unknowns"], label(scheme, b.get("rho_inf")), b["dt_s"], n,
-                     c["newton_iterations"] / n, c["factorizations"] / n, w["per_step"],
-                     w["factorization"] / n, w["back_solve"] / n,
-                     (w["residual_assembly"] + w["jacobian_assembly"]) / n,
-                     b["minutes_per_simulated_second"], Path(p).name, b["start"]))
-    rows.sort(key=lambda r: (r[1], r[2], -r[3]))
+        w, c, n = b["wall_s"], b["counts"], b["steps"]
+        rows.append({"level": b["level"], "unknowns": b["unknowns"],
+                     "scheme": label(b.get("time_scheme", "bdf2"), b.get("rho_inf")), "dt": b["dt_s"],
+                     "steps": n, "values": (c["newton_iterations"] / n, c["factorizations"] / n,
+                                            w["per_step"], w["factorization"] / n, w["back_solve"] / n,
+                                            (w["residual_assembly"] + w["jacobian_assembly"]) / n),
+                     "minutes": b["minutes_per_simulated_second"], "file": Path(p).name, "start": b["start"]})
+    rows.sort(key=lambda r: (r["unknowns"], r["scheme"], -r["dt"]))
     lines = ["| mesh (unknowns) | scheme | Δt [s] | steps | Newton its | factorisations | s/step | "
              "factorising | back-solves | assembly | min/sim. s |",
              "|---|---|---|---|---|---|---|---|---|---|---|"]
     for r in rows:
-        lines.append(f"| {r[0]} ({r[1]}) | {r[2].replace('generalized-α, ', 'GA ')} | {r[3]:g} | {r[4]} | "
-                     f"{r[5]:.2f} | {r[6]:.2f} | {r[7]:.3f} | {r[8]:.3f} | {r[9]:.3f} | {r[10]:.3f} | "
-                     f"{r[11]:.1f} |")
+        its, facts, *seconds = r["values"]
+        lines.append(f"| {r['level']} ({r['unknowns']}) | {r['scheme'].replace('generalized-α, ', 'GA ')} | "
+                     f"{r['dt']:g} | {r['steps']} | {its:.2f} | {facts:.2f} | "
+                     + " | ".join(f"{v:.3f}" for v in seconds) + f" | {r['minutes']:.1f} |")
     lines += ["", "Per step: Newton iterations, factorisations, and the seconds of the step, of its "
               "factorisations, back-solves and assembly (residuals and Jacobians); GA: generalized-α."]
     starts: dict[str, list[str]] = {}
     for r in rows:
-        starts.setdefault(r[13], []).append(r[0])
-    lines += ["", "Files, in the order of the rows: " + ", ".join(f"`{r[12]}`" for r in rows) + "."]
+        starts.setdefault(r["start"], []).append(r["level"])
+    lines += ["", "Files, in the order of the rows: " + ", ".join(f"`{r['file']}`" for r in rows) + "."]
     lines += ["", "Starts: " + "; ".join(
         f"{', '.join(dict.fromkeys(levels))} rows: {start}" for start, levels in starts.items())]
     return "\n".join(lines)
