@@ -1,7 +1,7 @@
 """Stage 4b: which of the paper's unstated tail choices moves the enhancement?
 
     python -m verification.tail_study [--variants shipped,total-4.5d,centre-4.5d,root-0.5d]
-        [--dt 2e-4] [--end 0.25] [--replay-end 1.0] [--no-replay] [--jobs 2]
+        [--dt 2e-4] [--dt-of VARIANT=DT ...] [--end 0.25] [--replay-end 1.0] [--no-replay] [--jobs 2]
         [--runs runs/tail] [--out lessons/verification/generated/tail_study]
     python -m verification.tail_study --render DIR   # rewrite the table and figure from the JSON
 
@@ -19,7 +19,8 @@ the scene's own head diameter d:
   in head diameters (``tail-3.75d``, ``root-0.4d``): a scan.
 
 For each, the ``standard`` scene's FSI runs on the quick FSI mesh (40 µm on the surface,
-:func:`verification.stage4a_refinement.level_sets`) with generalized-α (ρ∞ = 0.5) from the
+:func:`verification.stage4a_refinement.level_sets`; ``--fsi-h H``: H on the surface, 0: the
+scene's own 20 µm mesh) with generalized-α (ρ∞ = 0.5) from the
 kicked static state to ``--end``, recording its last 25 ms; then the substrate is replayed from
 the static state for ``--replay-end`` seconds on the quick transport mesh (10 µm on the surface:
 the stage 4b page's quick pair). A folder that already holds the same finished run is reused; an
@@ -78,6 +79,8 @@ QUICK_TRANSPORT = {"interface_size": 1e-5, "biofilm_size": 1.33e-5, "wake_size":
 PAPER_D = 3.33e-4
 RECORD_WINDOW = 0.025
 RHO_INF = 0.5
+#: the figure's window of the tip's limit cycle [s]
+LAST_WINDOW = 0.012
 
 
 def variant_reading(variant: str) -> tuple[str, float | None, float | None]:
@@ -109,17 +112,21 @@ def geometry_sets(variant: str, d: float) -> list[str]:
     return sets
 
 
-def fsi_sets(variant: str, d: float, dt: float, end: float) -> list[str]:
-    """The FSI run of ``variant``: quick mesh (scaled with d), Δt, generalized-α, the last 25 ms
-    recorded."""
-    return (level_sets("dt", dt, QUICK_H * d / PAPER_D, dt, end) + scheme_sets("generalized-alpha", RHO_INF)
+def fsi_sets(variant: str, d: float, dt: float, end: float, h: float | None = None) -> list[str]:
+    """The FSI run of ``variant``: the mesh of surface size ``h`` [m] (None: the quick mesh, scaled
+    with d; 0: the scene's own mesh), Δt, generalized-α, the last 25 ms recorded."""
+    sets = level_sets("dt", dt, QUICK_H * d / PAPER_D if h is None or h == 0 else h, dt, end)
+    if h == 0:
+        sets = [x for x in sets if not x.startswith("numerics.mesh.")]
+    return (sets + scheme_sets("generalized-alpha", RHO_INF)
             + [f"numerics.replay.record_window={RECORD_WINDOW:g}"] + geometry_sets(variant, d))
 
 
-def replay_sets(variant: str, d: float, dt: float, source: Path, end: float) -> list[str]:
+def replay_sets(variant: str, d: float, dt: float, source: Path, end: float,
+                h: float | None = None) -> list[str]:
     """The replayed transport of ``variant``: the FSI's meshes and scheme, the quick transport mesh,
     from the static state to ``end``."""
-    mesh = [s for s in fsi_sets(variant, d, dt, end) if s.startswith("numerics.mesh.")]
+    mesh = [s for s in fsi_sets(variant, d, dt, end, h) if s.startswith("numerics.mesh.")]
     tmesh = [f"numerics.transport_mesh.{k}={v * d / PAPER_D:.6g}" for k, v in QUICK_TRANSPORT.items()]
     return (mesh + tmesh + scheme_sets("generalized-alpha", RHO_INF) + geometry_sets(variant, d)
             + [f"numerics.time.dt={dt:g}", "physics.transport=replay", f"numerics.replay.source={source}",
@@ -186,13 +193,13 @@ def static_facts(variant: str, level: float, runs: Path) -> dict:
 
 
 def _variant(variant: str, d: float, u0: float, dt: float, end: float, replay_end: float | None,
-             runs: Path, static_level: float = 0.0) -> dict:
+             runs: Path, static_level: float = 0.0, h: float | None = None) -> dict:
     from .stage4b_compare import analyse
 
-    fsi_folder, how = ensure_level(runs / f"fsi-{variant}", SCENE, fsi_sets(variant, d, dt, end), end, [])
+    fsi_folder, how = ensure_level(runs / f"fsi-{variant}", SCENE, fsi_sets(variant, d, dt, end, h), end, [])
     tip = analyse_level(fsi_folder, end)
     sc = load_scene(SCENE, geometry_sets(variant, d))
-    row = {"variant": variant, "reading": variant_reading(variant)[0], "fsi": {"how": how, **tip},
+    row = {"variant": variant, "reading": variant_reading(variant)[0], "dt": dt, "fsi": {"how": how, **tip},
            "tail_length_d": sc.geometry.tail_length / d, "root_width_d": sc.geometry.tail_root_width / d,
            "tip_speed_u0": 2 * math.pi * tip["frequency"] * tip["amplitude"] / u0}
     if static_level > 0:
@@ -203,7 +210,7 @@ def _variant(variant: str, d: float, u0: float, dt: float, end: float, replay_en
           flush=True)
     if replay_end is not None:
         folder, how = ensure_replay(runs / f"replay-{variant}",
-                                    replay_sets(variant, d, dt, fsi_folder, replay_end), replay_end)
+                                    replay_sets(variant, d, dt, fsi_folder, replay_end, h), replay_end)
         row["replay"] = {"how": how, **analyse(folder, variant)}
         print(f"{variant}: replay {how} {folder}: dSh = {row['replay']['enh_mean']:+.2f} %, "
               f"dSh_tail = {row['replay']['enh_tail']:+.2f} %", flush=True)
@@ -211,8 +218,16 @@ def _variant(variant: str, d: float, u0: float, dt: float, end: float, replay_en
 
 
 def run(variants: list[str], dt: float = 2e-4, end: float = 0.25, replay_end: float | None = 1.0,
-        runs: Path = Path("runs/tail"), jobs: int = 2, static_level: float = 1.0) -> dict:
-    """The study (module docstring); ``replay_end`` None: the FSI only."""
+        runs: Path = Path("runs/tail"), jobs: int = 2, static_level: float = 1.0,
+        h: float | None = None, dt_of: dict[str, float] | None = None) -> dict:
+    """The study (module docstring); ``replay_end`` None: the FSI only; ``dt_of``: a Δt of its own
+    for some variants (a more flexible tail whose Newton steps fail at the common Δt)."""
+    dt_of = dict(dt_of or {})
+    for v, x in dt_of.items():
+        if v not in variants:
+            raise StudyError(f"--dt-of {v}={x:g} is not allowed: {v!r} is not among --variants")
+        if not x > 0:
+            raise StudyError(f"--dt-of {v}={x!r} is not allowed: expected a time step > 0 s")
     if not variants:
         raise StudyError("--variants '' is not allowed: expected at least one variant")
     for v in variants:
@@ -226,6 +241,8 @@ def run(variants: list[str], dt: float = 2e-4, end: float = 0.25, replay_end: fl
         raise StudyError(f"--replay-end {replay_end!r} is not allowed: expected more than one step ({dt:g} s)")
     if jobs < 1:
         raise StudyError(f"--jobs {jobs!r} is not allowed: expected at least 1")
+    if h is not None and not h >= 0:
+        raise StudyError(f"--fsi-h {h!r} is not allowed: expected a mesh size > 0 m, or 0 for the scene's own mesh")
     if not (static_level == 0 or 0.5 <= static_level <= 4):
         raise StudyError(f"--static-level {static_level!r} is not allowed: expected 0 (none) or a "
                          "refinement factor in [0.5, 4] (1: the paper's mesh)")
@@ -233,15 +250,16 @@ def run(variants: list[str], dt: float = 2e-4, end: float = 0.25, replay_end: fl
     d, u0 = base.geometry.head_diameter, base.boundaries.inlet_velocity
     try:
         for v in variants:  # every scene is valid before the first run starts
-            load_scene(SCENE, fsi_sets(v, d, dt, end))
+            load_scene(SCENE, fsi_sets(v, d, dt_of.get(v, dt), end, h))
     except SceneError as exc:
         raise StudyError(str(exc)) from exc
     runs = Path(runs)
     runs.mkdir(parents=True, exist_ok=True)
     with ThreadPoolExecutor(max_workers=jobs) as pool:
-        rows = list(pool.map(lambda v: _variant(v, d, u0, dt, end, replay_end, runs, static_level), variants))
+        rows = list(pool.map(lambda v: _variant(v, d, u0, dt_of.get(v, dt), end, replay_end, runs, static_level, h),
+                             variants))
     return {"scene": SCENE, "head_diameter": d, "inlet_velocity": u0, "dt": dt, "end": end,
-            "static_level": static_level,
+            "static_level": static_level, "fsi_h": h,
             "replay_end": replay_end, "scheme": "generalized-alpha", "rho_inf": RHO_INF, "rows": rows}
 
 
@@ -249,22 +267,54 @@ def _f(v, fmt: str) -> str:
     return "—" if v is None or (isinstance(v, float) and not math.isfinite(v)) else format(v, fmt)
 
 
+def static_misfit(st: dict) -> tuple[float | None, bool]:
+    """The geometry study's rule on one variant's static facts: the misfit (relative distance to
+    Sh̄₀ = 25.7 plus to the 13–14 plateau, :func:`verification.geometry_study.misfit`, here from the
+    one level's values) and whether the variant qualifies (its flow separates on the head, and
+    the head's smallest local Sh lies below the tail plateau: the paper's trough at point II)."""
+    from .geometry_study import misfit
+
+    if not st or st.get("Sh_mean") is None or st.get("Sh_plateau") is None:
+        return None, False
+    m = misfit({"Sh_mean": {"value": st["Sh_mean"]}, "Sh_plateau": {"value": st["Sh_plateau"]}})
+    ok = st.get("separation_angle") is not None and st.get("head_min_Sh") is not None \
+        and st["head_min_Sh"] < st["Sh_plateau"]
+    return m, ok
+
+
+def _misfit_cell(st: dict) -> str:
+    m, ok = static_misfit(st)
+    return "—" if m is None else f"{100 * m:.1f} %" + ("" if ok else " (no trough on the head)")
+
+
+def _mesh(res: dict) -> str:
+    h = res.get("fsi_h")
+    return ("of the quick preset (40 µm on the surface)" if h is None
+            else "the scene ships" if h == 0 else f"of {1e6 * h:g} µm on the surface")
+
+
+def _ordered(rows: list[dict]) -> list[dict]:
+    """Rows by root width (widest first), then by tail length: the length scan reads downwards."""
+    return sorted(rows, key=lambda r: (-round(r["root_width_d"], 6), r["tail_length_d"]))
+
+
 def markdown(res: dict, command: str) -> str:
-    rows = res["rows"]
+    rows = _ordered(res["rows"])
     lines = [f"<!-- generated by {command} -->", "",
              f"**The tail's readings: static facts and motion** (lengths in head diameters d; static: "
              f"the stage 3 static streamer on the paper's mesh × {res.get('static_level', 0):g}, beside the "
-             f"paper's Sh̄₀ = 25.7 and tail plateau 13–14; motion: the quick FSI mesh, generalized-α "
-             f"ρ∞ = {res['rho_inf']:g} at Δt = {1e3 * res['dt']:g} ms, the tip over the last period before "
+             f"paper's Sh̄₀ = 25.7 and tail plateau 13–14, and the geometry study's misfit from them; motion: the FSI mesh {_mesh(res)}, generalized-α "
+             f"ρ∞ = {res['rho_inf']:g}, the tip over the last period before "
              f"{res['end']:g} s)", "",
-             "| variant | tail / d | root / d | Sh̄₀ static | tail plateau | f [Hz] | A [µm] | A / d | tip speed / u0 |",
-             "|---|---|---|---|---|---|---|---|---|"]
+             "| variant | tail / d | root / d | Sh̄₀ static | tail plateau | static misfit | Δt [ms] | f [Hz] "
+             "| A [µm] | tip speed / u0 |",
+             "|---|---|---|---|---|---|---|---|---|---|"]
     for r in rows:
         t, st = r["fsi"], r.get("static") or {}
         lines.append("| " + " | ".join([
             r["variant"], f"{r['tail_length_d']:.2f}", f"{r['root_width_d']:.2f}", _f(st.get("Sh_mean"), ".2f"),
-            _f(st.get("Sh_plateau"), ".2f"), _f(t["frequency"], ".1f"), _f(1e6 * t["amplitude"], ".1f"),
-            _f(t["amplitude"] / res["head_diameter"], ".3f"), _f(r["tip_speed_u0"], ".3f")]) + " |")
+            _f(st.get("Sh_plateau"), ".2f"), _misfit_cell(st), f"{1e3 * r.get('dt', res['dt']):g}",
+            _f(t["frequency"], ".1f"), _f(1e6 * t["amplitude"], ".1f"), _f(r["tip_speed_u0"], ".3f")]) + " |")
     if any(r.get("replay") for r in rows):
         lines += ["", f"**The enhancement** (the substrate replayed from the static state for "
                   f"{res['replay_end']:g} s on the quick transport mesh; over its last tip period, in per cent of "
@@ -296,12 +346,14 @@ def figure(res: dict, path: Path) -> Path:
                              constrained_layout=True, squeeze=False)
     axes = axes[0]
     d = res["head_diameter"]
-    for i, r in enumerate(res["rows"]):
+    for i, r in enumerate(_ordered(res["rows"])):
         c = f"C{i}"
         folder = Path(r["fsi"]["folder"])
         if (folder / "series.csv").exists():
             s = _series(folder)
-            axes[0].plot(s["t"], s["tip_uy"] / d, color=c, lw=0.7, label=r["variant"])
+            last = s["t"] >= s["t"][-1] - LAST_WINDOW
+            axes[0].plot(1e3 * (s["t"][last] - s["t"][-1]), s["tip_uy"][last] / d, color=c, lw=1.0,
+                         label=r["variant"])
         p = r.get("replay")
         if p:
             rf = Path(p["folder"])
@@ -311,8 +363,8 @@ def figure(res: dict, path: Path) -> Path:
             v = r["tip_speed_u0"]
             axes[2].plot(v, p["enh_mean"], "o", color=c, label=f"{r['variant']}: Sh̄")
             axes[2].plot(v, p["enh_tail"], "s", color=c, mfc="none", label=f"{r['variant']}: Sh̄_tail")
-    axes[0].set_xlabel("t [s]")
-    axes[0].set_title("tip displacement u_y / d (FSI)", fontsize=10)
+    axes[0].set_xlabel("t − t_end [ms]")
+    axes[0].set_title(f"tip displacement u_y / d, the last {1e3 * LAST_WINDOW:g} ms of the FSI", fontsize=10)
     if axes[0].get_legend_handles_labels()[0]:
         axes[0].legend(fontsize=7)
     if has_replay:
@@ -347,6 +399,10 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--end", type=float, default=0.25, help="FSI end time [s]")
     ap.add_argument("--replay-end", type=float, default=1.0, help="replayed transport end time [s]")
     ap.add_argument("--no-replay", action="store_true", help="the FSI only")
+    ap.add_argument("--dt-of", action="append", default=[], metavar="VARIANT=DT",
+                    help="a time step of its own for one variant (repeatable)")
+    ap.add_argument("--fsi-h", type=float, default=None,
+                    help="FSI mesh size on the surface [m] (default: the quick 40 µm; 0: the scene's own mesh)")
     ap.add_argument("--static-level", type=float, default=1.0,
                     help="refinement factor of the static runs (1: the paper's mesh; 0: none)")
     ap.add_argument("--jobs", type=int, default=2, help="variants run at a time (each single-threaded)")
@@ -359,8 +415,15 @@ def main(argv: list[str] | None = None) -> int:
         if a.render:
             render(a.render, command)
             return 0
+        dt_of = {}
+        for item in a.dt_of:
+            v, _, x = item.partition("=")
+            try:
+                dt_of[v] = float(x)
+            except ValueError:
+                raise StudyError(f"--dt-of {item!r} is not allowed: expected VARIANT=DT, DT in seconds") from None
         res = run([v for v in a.variants.split(",") if v], a.dt, a.end,
-                  None if a.no_replay else a.replay_end, a.runs, a.jobs, a.static_level)
+                  None if a.no_replay else a.replay_end, a.runs, a.jobs, a.static_level, a.fsi_h, dt_of)
     except StudyError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
