@@ -41,6 +41,10 @@ def test_the_replay_uses_the_recording_s_meshes_scheme_and_tail():
     assert rep.to_dict()["numerics"]["mesh"] == rec.to_dict()["numerics"]["mesh"]
     assert rep.numerics.time_scheme == rec.numerics.time_scheme and rep.numerics.rho_inf == rec.numerics.rho_inf
     assert rep.physics.transport == "replay"
+    assert rep.to_dict()["numerics"]["transport_mesh"]["interface_size"] == pytest.approx(1e-5)
+    own = load_scene("standard", ts.replay_sets("root-0.5d", d, 2e-4, "runs/x", 1.0, 0, paper_transport=True))
+    assert own.to_dict()["numerics"]["transport_mesh"] == load_scene("standard").to_dict()["numerics"]["transport_mesh"]
+    assert own.to_dict()["numerics"]["mesh"] == load_scene("standard").to_dict()["numerics"]["mesh"]  # --fsi-h 0
 
 
 def _row(variant, f, A, enh=None):

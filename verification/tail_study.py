@@ -123,11 +123,12 @@ def fsi_sets(variant: str, d: float, dt: float, end: float, h: float | None = No
 
 
 def replay_sets(variant: str, d: float, dt: float, source: Path, end: float,
-                h: float | None = None) -> list[str]:
-    """The replayed transport of ``variant``: the FSI's meshes and scheme, the quick transport mesh,
-    from the static state to ``end``."""
+                h: float | None = None, paper_transport: bool = False) -> list[str]:
+    """The replayed transport of ``variant``: the FSI's meshes and scheme, the quick transport mesh
+    (``paper_transport``: the scene's own, the paper's sizes), from the static state to ``end``."""
     mesh = [s for s in fsi_sets(variant, d, dt, end, h) if s.startswith("numerics.mesh.")]
-    tmesh = [f"numerics.transport_mesh.{k}={v * d / PAPER_D:.6g}" for k, v in QUICK_TRANSPORT.items()]
+    tmesh = [] if paper_transport else [f"numerics.transport_mesh.{k}={v * d / PAPER_D:.6g}"
+                                        for k, v in QUICK_TRANSPORT.items()]
     return (mesh + tmesh + scheme_sets("generalized-alpha", RHO_INF) + geometry_sets(variant, d)
             + [f"numerics.time.dt={dt:g}", "physics.transport=replay", f"numerics.replay.source={source}",
                f"numerics.time.end={end:g}", "numerics.time.checkpoint_interval=0.05"])
@@ -193,7 +194,8 @@ def static_facts(variant: str, level: float, runs: Path) -> dict:
 
 
 def _variant(variant: str, d: float, u0: float, dt: float, end: float, replay_end: float | None,
-             runs: Path, static_level: float = 0.0, h: float | None = None) -> dict:
+             runs: Path, static_level: float = 0.0, h: float | None = None,
+             paper_transport: bool = False) -> dict:
     from .stage4b_compare import analyse
 
     fsi_folder, how = ensure_level(runs / f"fsi-{variant}", SCENE, fsi_sets(variant, d, dt, end, h), end, [])
@@ -210,7 +212,8 @@ def _variant(variant: str, d: float, u0: float, dt: float, end: float, replay_en
           flush=True)
     if replay_end is not None:
         folder, how = ensure_replay(runs / f"replay-{variant}",
-                                    replay_sets(variant, d, dt, fsi_folder, replay_end, h), replay_end)
+                                    replay_sets(variant, d, dt, fsi_folder, replay_end, h, paper_transport),
+                                    replay_end)
         row["replay"] = {"how": how, **analyse(folder, variant)}
         print(f"{variant}: replay {how} {folder}: dSh = {row['replay']['enh_mean']:+.2f} %, "
               f"dSh_tail = {row['replay']['enh_tail']:+.2f} %", flush=True)
@@ -219,7 +222,8 @@ def _variant(variant: str, d: float, u0: float, dt: float, end: float, replay_en
 
 def run(variants: list[str], dt: float = 2e-4, end: float = 0.25, replay_end: float | None = 1.0,
         runs: Path = Path("runs/tail"), jobs: int = 2, static_level: float = 1.0,
-        h: float | None = None, dt_of: dict[str, float] | None = None) -> dict:
+        h: float | None = None, dt_of: dict[str, float] | None = None,
+        paper_transport: bool = False) -> dict:
     """The study (module docstring); ``replay_end`` None: the FSI only; ``dt_of``: a Δt of its own
     for some variants (a more flexible tail whose Newton steps fail at the common Δt)."""
     dt_of = dict(dt_of or {})
@@ -256,10 +260,11 @@ def run(variants: list[str], dt: float = 2e-4, end: float = 0.25, replay_end: fl
     runs = Path(runs)
     runs.mkdir(parents=True, exist_ok=True)
     with ThreadPoolExecutor(max_workers=jobs) as pool:
-        rows = list(pool.map(lambda v: _variant(v, d, u0, dt_of.get(v, dt), end, replay_end, runs, static_level, h),
+        rows = list(pool.map(lambda v: _variant(v, d, u0, dt_of.get(v, dt), end, replay_end, runs, static_level, h,
+                                              paper_transport),
                              variants))
     return {"scene": SCENE, "head_diameter": d, "inlet_velocity": u0, "dt": dt, "end": end,
-            "static_level": static_level, "fsi_h": h,
+            "static_level": static_level, "fsi_h": h, "paper_transport": paper_transport,
             "replay_end": replay_end, "scheme": "generalized-alpha", "rho_inf": RHO_INF, "rows": rows}
 
 
@@ -319,7 +324,9 @@ def markdown(res: dict, command: str) -> str:
             _f(t["frequency"], ".1f"), _f(1e6 * t["amplitude"], ".1f"), _f(r["tip_speed_u0"], ".3f")]) + " |")
     if any(r.get("replay") for r in rows):
         lines += ["", f"**The enhancement** (the substrate replayed from the static state for "
-                  f"{res['replay_end']:g} s on the quick transport mesh; over its last tip period, in per cent of "
+                  f"{res['replay_end']:g} s on the "
+                  + ("scene's own transport mesh (the paper's sizes)" if res.get("paper_transport")
+                     else "quick transport mesh") + "; over its last tip period, in per cent of "
                   "the static values of the same meshes; near the tip: the largest local increase of the "
                   "period-mean Sh within d/2 of the tail's end)", "",
                   "| variant | Sh̄₀ (quick meshes) | ΔSh̄ | largest ΔSh̄ | Sh̄_tail,0 | ΔSh̄_tail | near the tip |",
@@ -405,6 +412,8 @@ def main(argv: list[str] | None = None) -> int:
                     help="a time step of its own for one variant (repeatable)")
     ap.add_argument("--fsi-h", type=float, default=None,
                     help="FSI mesh size on the surface [m] (default: the quick 40 µm; 0: the scene's own mesh)")
+    ap.add_argument("--paper-transport", action="store_true",
+                    help="replay on the scene's own transport mesh (the paper's sizes) instead of the quick one")
     ap.add_argument("--static-level", type=float, default=1.0,
                     help="refinement factor of the static runs (1: the paper's mesh; 0: none)")
     ap.add_argument("--jobs", type=int, default=2, help="variants run at a time (each single-threaded)")
@@ -425,7 +434,8 @@ def main(argv: list[str] | None = None) -> int:
             except ValueError:
                 raise StudyError(f"--dt-of {item!r} is not allowed: expected VARIANT=DT, DT in seconds") from None
         res = run([v for v in a.variants.split(",") if v], a.dt, a.end,
-                  None if a.no_replay else a.replay_end, a.runs, a.jobs, a.static_level, a.fsi_h, dt_of)
+                  None if a.no_replay else a.replay_end, a.runs, a.jobs, a.static_level, a.fsi_h, dt_of,
+                  a.paper_transport)
     except StudyError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
