@@ -46,8 +46,10 @@ def test_newton_converges_quadratically():
     m = meshing.interval_mesh(1e-4, 50)
     pr = TransportProblem(m, order=2, diffusivity=2.5e-9, kinetics=Kinetics("monod", 0.03, 0.003),
                           dirichlet={"surface": 0.025})
+    # stop at 1e-10 of the start: this residual's round-off floor is about 1e-12 of it (3.8e-20
+    # against 3.6e-8 with numpy 2.4 / scipy 1.17), so a stop at 1e-12 waits on round-off
     r = newton(pr.residual, pr.jacobian, np.full(pr.ndofs, 0.025), pr.free, reuse_ratio=0.0,
-               rtol=1e-12, xtol=0.0)
+               rtol=1e-10, xtol=0.0)
     e = np.array(r.residual_norms)
     e = e[e > 1e-10 * e[0]]  # above the round-off floor
     rates = np.log(e[2:] / e[1:-1]) / np.log(e[1:-1] / e[:-2])
