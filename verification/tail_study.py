@@ -329,7 +329,7 @@ def markdown(res: dict, command: str) -> str:
                      else "quick transport mesh") + "; over its last tip period, in per cent of "
                   "the static values of the same meshes; near the tip: the largest local increase of the "
                   "period-mean Sh within d/2 of the tail's end)", "",
-                  "| variant | Sh̄₀ (quick meshes) | ΔSh̄ | largest ΔSh̄ | Sh̄_tail,0 | ΔSh̄_tail | near the tip |",
+                  "| variant | Sh̄₀ (the replay's meshes) | ΔSh̄ | largest ΔSh̄ | Sh̄_tail,0 | ΔSh̄_tail | near the tip |",
                   "|---|---|---|---|---|---|---|"]
         for r in rows:
             p = r.get("replay")
