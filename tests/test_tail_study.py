@@ -32,6 +32,11 @@ def test_a_scan_names_its_length_or_width_in_head_diameters():
             ts.geometry_sets(bad, 1e-3)
 
 
+def test_runs_at_another_time_step_get_folders_of_their_own():
+    """A checkpoint resumes at whatever Δt it is given: two Δt must not share a run folder."""
+    assert ts._dt_tag(ts.DEFAULT_DT) == "" and ts._dt_tag(1e-4) == "-dt0.0001"
+
+
 def test_the_replay_uses_the_recording_s_meshes_scheme_and_tail():
     d = 3.33e-4
     fsi = ts.fsi_sets("root-0.5d", d, 2e-4, 0.25)

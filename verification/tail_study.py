@@ -79,6 +79,7 @@ QUICK_TRANSPORT = {"interface_size": 1e-5, "biofilm_size": 1.33e-5, "wake_size":
 PAPER_D = 3.33e-4
 RECORD_WINDOW = 0.025
 RHO_INF = 0.5
+DEFAULT_DT = 2e-4
 #: the figure's window of the tip's limit cycle [s]
 LAST_WINDOW = 0.012
 
@@ -193,12 +194,19 @@ def static_facts(variant: str, level: float, runs: Path) -> dict:
     return facts
 
 
+def _dt_tag(dt: float) -> str:
+    """The run folders' suffix for a Δt other than the default: a checkpoint resumes whatever Δt
+    it is given, so runs at two Δt must not share a folder."""
+    return "" if dt == DEFAULT_DT else f"-dt{dt:g}"
+
+
 def _variant(variant: str, d: float, u0: float, dt: float, end: float, replay_end: float | None,
              runs: Path, static_level: float = 0.0, h: float | None = None,
              paper_transport: bool = False) -> dict:
     from .stage4b_compare import analyse
 
-    fsi_folder, how = ensure_level(runs / f"fsi-{variant}", SCENE, fsi_sets(variant, d, dt, end, h), end, [])
+    fsi_folder, how = ensure_level(runs / f"fsi-{variant}{_dt_tag(dt)}", SCENE, fsi_sets(variant, d, dt, end, h),
+                                   end, [])
     tip = analyse_level(fsi_folder, end)
     sc = load_scene(SCENE, geometry_sets(variant, d))
     row = {"variant": variant, "reading": variant_reading(variant)[0], "dt": dt, "fsi": {"how": how, **tip},
@@ -211,7 +219,7 @@ def _variant(variant: str, d: float, u0: float, dt: float, end: float, replay_en
     print(f"{variant}: FSI {how} {fsi_folder}: f = {tip['frequency']:.5g} Hz, A = {1e6 * tip['amplitude']:.4g} µm",
           flush=True)
     if replay_end is not None:
-        folder, how = ensure_replay(runs / f"replay-{variant}",
+        folder, how = ensure_replay(runs / f"replay-{variant}{_dt_tag(dt)}",
                                     replay_sets(variant, d, dt, fsi_folder, replay_end, h, paper_transport),
                                     replay_end)
         row["replay"] = {"how": how, **analyse(folder, variant)}
@@ -220,7 +228,7 @@ def _variant(variant: str, d: float, u0: float, dt: float, end: float, replay_en
     return row
 
 
-def run(variants: list[str], dt: float = 2e-4, end: float = 0.25, replay_end: float | None = 1.0,
+def run(variants: list[str], dt: float = DEFAULT_DT, end: float = 0.25, replay_end: float | None = 1.0,
         runs: Path = Path("runs/tail"), jobs: int = 2, static_level: float = 1.0,
         h: float | None = None, dt_of: dict[str, float] | None = None,
         paper_transport: bool = False) -> dict:
@@ -404,7 +412,7 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--variants", default=",".join(DEFAULT_VARIANTS),
                     help=f"comma-separated, of: {', '.join(VARIANTS)}")
-    ap.add_argument("--dt", type=float, default=2e-4, help="FSI and transport time step [s]")
+    ap.add_argument("--dt", type=float, default=DEFAULT_DT, help="FSI and transport time step [s]")
     ap.add_argument("--end", type=float, default=0.25, help="FSI end time [s]")
     ap.add_argument("--replay-end", type=float, default=1.0, help="replayed transport end time [s]")
     ap.add_argument("--no-replay", action="store_true", help="the FSI only")
