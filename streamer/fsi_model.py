@@ -312,6 +312,7 @@ def fsi_problem_of(scene: Scene, mesh) -> FSIProblem:
     inlet = InletProfile(b.inlet_profile, b.inlet_velocity, b.inlet_ramp)
     return FSIProblem(mesh, fluid, solid, inlet, walls=b.walls, outlet=b.outlet, mesh_stiffening=n.mesh_stiffening,
                       stiffening_by=n.mesh_stiffening_by, stiffening_length=n.interface_size,
+                      mesh_motion_radius=n.mesh_motion_radius or None,
                       min_det=n.min_det)
 
 

@@ -76,6 +76,9 @@ def motion_definition(scene: Scene) -> dict:
     substrate, transport or output keys."""
     d = scene.to_dict()
     n = d["numerics"]
+    fsi = dict(n["fsi"])
+    if fsi.get("mesh_motion_radius") == 0.0:  # a key added later: recordings made before lack it
+        del fsi["mesh_motion_radius"]
     time_keys = {"dt": n["time"]["dt"], "scheme": n["time"]["scheme"]}
     if n["time"]["scheme"] == "generalized-alpha":
         time_keys["rho_inf"] = n["time"]["rho_inf"]
@@ -84,7 +87,7 @@ def motion_definition(scene: Scene) -> dict:
         "physics": {k: d["physics"][k] for k in ("flow", "structure")},
         "boundaries": {k: v for k, v in d["boundaries"].items() if k != "surface"},
         "materials": {k: d["materials"][k] for k in ("fluid", "biofilm") if k in d["materials"]},
-        "numerics": {"mesh": n["mesh"], "fsi": n["fsi"], "linear_solver": n["linear_solver"],
+        "numerics": {"mesh": n["mesh"], "fsi": fsi, "linear_solver": n["linear_solver"],
                      **time_keys},
     }
 

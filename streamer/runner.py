@@ -9,7 +9,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from .scene import Scene, SceneError
+from .scene import Scene, SceneError, with_later_keys
 
 __all__ = ["resume_point", "run_in_folder", "finished_run"]
 
@@ -52,7 +52,7 @@ def finished_run(scene: Scene, folder) -> dict | None:
         summary = json.loads(path.read_text())
     except (OSError, ValueError):
         return None
-    if summary.get("failures") or summary.get("scene") != scene.to_dict():
+    if summary.get("failures") or with_later_keys(summary.get("scene") or {}) != scene.to_dict():
         return None
     if is_fsi_scene(scene):
         t_final = summary.get("results", {}).get("t_final")

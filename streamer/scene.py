@@ -202,6 +202,10 @@ SCHEMA: dict[str, Any] = {
                                       "((|K|_min/|K|)^chi, Stein et al.) or nearness to the solid "
                                       "((h/(d_K + h))^chi, h = numerics.mesh.interface_size, d_K "
                                       "the element's distance to the solid): large deflections"),
+            "mesh_motion_radius": Key("float", 0.0, minimum=0.0, exclusive=False, unit="m",
+                                      doc="the mesh moves only within this distance of the elastic "
+                                      "solid; farther fluid nodes stay fixed and lose their "
+                                      "displacement unknowns (0: the whole fluid mesh moves)"),
             "newton_tol": Key("float", 1.0e-6, minimum=0.0, maximum=1e-2,
                               doc="relative Newton step tolerance of each time step"),
             "min_det": Key("float", 0.05, minimum=0.0, maximum=1.0,
@@ -250,7 +254,23 @@ class Geometry:
 
 #: key path → the value every run had before the key existed (see Scene.identity_dict)
 KEYS_ADDED_LATER = {("boundaries", "outlet"): "traction-free",
-                    ("numerics", "time", "rho_inf"): 0.5}
+                    ("numerics", "time", "rho_inf"): 0.5,
+                    ("numerics", "fsi", "mesh_motion_radius"): 0.0}
+
+
+def with_later_keys(record: dict) -> dict:
+    """A scene record (:meth:`Scene.to_dict`) written before some of :data:`KEYS_ADDED_LATER`
+    existed, with those keys at the value the run had: comparable with a record made now."""
+    out = copy.deepcopy(record)
+    for path, before in KEYS_ADDED_LATER.items():
+        node = out
+        for part in path[:-1]:
+            if not isinstance(node.get(part), dict):
+                break
+            node = node[part]
+        else:
+            node.setdefault(path[-1], before)
+    return out
 
 
 @dataclass(frozen=True)
@@ -312,6 +332,7 @@ class Numerics:
     fsi_start: str = "steady"
     mesh_stiffening: float = 1.0
     mesh_stiffening_by: str = "area"
+    mesh_motion_radius: float = 0.0
     newton_tol: float = 1e-6
     min_det: float = 0.05
     kick: float = 0.0
@@ -667,7 +688,8 @@ def _build(d: dict) -> Scene:
             dt_min=n["time"]["dt_min"], checkpoint_interval=n["time"]["checkpoint_interval"],
             output_interval=n["time"]["output_interval"], fsi_start=n["fsi"]["start"],
             mesh_stiffening=n["fsi"]["mesh_stiffening"],
-            mesh_stiffening_by=n["fsi"]["mesh_stiffening_by"], newton_tol=n["fsi"]["newton_tol"],
+            mesh_stiffening_by=n["fsi"]["mesh_stiffening_by"],
+            mesh_motion_radius=n["fsi"]["mesh_motion_radius"], newton_tol=n["fsi"]["newton_tol"],
             min_det=n["fsi"]["min_det"], kick=n["fsi"]["kick"],
             transport_mesh=dict(n["transport_mesh"]), replay=dict(n["replay"])),
         write_fields=d["output"]["fields"],

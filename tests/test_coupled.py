@@ -18,12 +18,15 @@ COARSE = ["numerics.mesh.interface_size=6e-5", "numerics.mesh.biofilm_size=6e-5"
           "physics.transport=coupled", "numerics.time.dt=2e-4"]
 
 
-def test_uniform_field_stays_uniform_under_the_streamers_motion():
+@pytest.mark.parametrize("radius", [0.0, 5e-4])
+def test_uniform_field_stays_uniform_under_the_streamers_motion(radius):
     """No uptake: the static field is c ≡ c0, and it must stay c0 to round-off while the kicked
     tail moves the mesh (the geometric conservation law for constants, on the real motion;
-    with SUPG and the lagged shock-capturing term)."""
+    with SUPG and the lagged shock-capturing term) — also when the FSI mesh is held fixed
+    beyond ``numerics.fsi.mesh_motion_radius``."""
     sc = load_scene("standard", COARSE + ["physics.reaction=none", "numerics.time.end=8e-4",
-                                          "numerics.fsi.kick=0.1", "numerics.shock_capturing=true"])
+                                          "numerics.fsi.kick=0.1", "numerics.shock_capturing=true",
+                                          f"numerics.fsi.mesh_motion_radius={radius}"])
     m = build_model(sc)
     state = m.initial_state()
     c0 = sc.materials.inlet_concentration

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-import skfem
 
 from streamer.geometry import StreamerGeometry, build_mesh
 from streamer.physics.fsi import FluidModel, FSIProblem, InletProfile, SolidModel
@@ -176,6 +175,57 @@ def test_fsi1_coarse(th_mesh):
     assert abs(uA[0] / r["ux"] - 1) < 0.05 and abs(uA[1] / r["uy"] - 1) < 0.05, uA
     assert abs(drag / r["drag"] - 1) < 0.05 and abs(lift / r["lift"] - 1) < 0.05, (drag, lift)
     assert pr.min_det(x)["fluid"] > 0.5
+
+
+def test_a_mesh_motion_radius_fixes_the_far_mesh_and_keeps_fsi1(th_mesh):
+    """``mesh_motion_radius``: fluid nodes farther than R from the flag hold their place (their
+    displacement unknowns leave the system), the Jacobian of the smaller system is still exact,
+    and FSI1's steady answer stays within the same 5 % of the benchmark as with the whole mesh
+    moving (the extension is a numerical device: the continuous solution does not depend on it)."""
+    args = (th_mesh, FluidModel(1000.0, 1.0), SolidModel.from_shear(1000.0, 0.5e6, 0.4),
+            InletProfile("parabolic", 0.2))
+    whole, near = FSIProblem(*args), FSIProblem(*args, mesh_motion_radius=0.1)
+    assert near.free.size < whole.free.size
+    assert [g.name for g in near.groups] == ["fluid", "fluid-fixed", "solid"]
+    # where the mesh is held fixed the fluid is assembled in its fixed-mesh form: at a state with
+    # the far mesh at rest, the residual and Jacobian at the free dofs are the whole-mesh ones
+    xr = _random_state(near)
+    hist = {"c0": 50.0, "xh": near.apply_dirichlet(
+        1e-2 * np.random.default_rng(7).standard_normal(near.ndofs), 0.5)}
+    Rn, Jn = near.residual_and_jacobian(xr, 0.5, hist)
+    Rw, Jw = whole.residual_and_jacobian(xr, 0.5, hist)
+    keep = np.flatnonzero(np.isin(whole.free, near.free))
+    assert np.allclose(Rn[near.free], Rw[near.free], rtol=1e-12, atol=1e-12 * np.abs(Rw).max())
+    diff = Jn - Jw[keep][:, keep]
+    assert abs(diff).max() <= 1e-12 * abs(Jw).max()
+    x = _static_solve(near)
+    u = near.split(x)["u"]
+    from scipy.spatial import cKDTree
+
+    tail = th_mesh.p[:, np.unique(th_mesh.t[:3, th_mesh.subdomains["tail"]])].T
+    far = cKDTree(tail).query(near.doflocs.T)[0] > 0.1
+    assert far.any() and np.all(u[:, far] == 0.0)
+    assert np.abs(u[:, ~far]).max() > 0  # the mesh near the flag moves
+    uA = u[:, near.nearest_dof((0.6, 0.2))]
+    drag, lift = near.forces(x)
+    r = REF["FSI1"]
+    assert abs(uA[0] / r["ux"] - 1) < 0.05 and abs(uA[1] / r["uy"] - 1) < 0.05, uA
+    assert abs(drag / r["drag"] - 1) < 0.05 and abs(lift / r["lift"] - 1) < 0.05, (drag, lift)
+    assert near.min_det(x)["fluid"] > 0.5
+    rem = _taylor_ratios(near, xr, hist)
+    orders = [np.log2(rem[i][0] / rem[i + 1][0]) for i in range(2)]
+    assert all(abs(p - 2.0) < 0.15 for p in orders), (orders, rem)
+
+
+@pytest.mark.parametrize("radius", [-1.0, float("nan"), float("inf")])
+def test_a_bad_mesh_motion_radius_is_refused(th_coarse, radius):
+    from streamer.scene import SceneError
+
+    with pytest.raises(ValueError, match="mesh_motion_radius"):
+        FSIProblem(th_coarse, FluidModel(1000.0, 1.0), SolidModel.from_shear(1000.0, 0.5e6, 0.4),
+                   mesh_motion_radius=radius)
+    with pytest.raises(SceneError, match=r"numerics\.fsi\.mesh_motion_radius = .* is not allowed"):
+        load_scene("standard", [f"numerics.fsi.mesh_motion_radius={radius}"])
 
 
 def test_rigid_matches_steady_navier_stokes(th_coarse):

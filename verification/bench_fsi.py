@@ -3,6 +3,7 @@
     python -m verification.bench_fsi [--case fsi3|standard] [--level quick|documented]
                                       [--steps 40] [--from RUN_DIR] [--newton cost|ratio|fresh]
                                       [--scheme bdf2|generalized-alpha] [--rho 0.5] [--dt DT]
+                                      [--mesh-motion-radius R] [--newton-tol TOL]
                                       [--out lessons/verification/generated/bench]
 
 Starts from the steady flow past the rigid body at full inflow (no ramp), so that every step is
@@ -21,7 +22,9 @@ any step that contracts by less than 10×) or ``fresh`` (a fresh Jacobian at eve
 a rule other than ``cost`` is added to the file name. ``--scheme`` and ``--dt`` step with another
 time scheme (``numerics.time.scheme``, ρ∞ ``--rho``) or step than the scene's — from a checkpoint
 too, which may have been written by either scheme: the state is the same (x_n, x_{n−1}, ∂_t x_n) —
-and add ``_<scheme>_dt<Δt>`` to the file name.
+and add ``_<scheme>_dt<Δt>`` to the file name. ``--mesh-motion-radius R`` moves the mesh only
+within R [m] of the tail (``numerics.fsi.mesh_motion_radius``; fewer unknowns) and adds ``_R<R>``;
+``--newton-tol`` sets ``numerics.fsi.newton_tol`` and adds ``_tol<TOL>``.
 """
 
 
@@ -101,11 +104,15 @@ def checkpoint_state(start_from, case: str, level: str, sc, level_sets: dict):
 
 def run(case: str = "fsi3", level: str = "quick", steps: int = 40, start_from: str | None = None,
         newton_rule: str = "cost", scheme: str | None = None, rho_inf: float | None = None,
-        dt: float | None = None) -> dict:
+        dt: float | None = None, radius: float | None = None, newton_tol: float | None = None) -> dict:
     spec = LEVELS[case]
     sets = dict(spec[level])
     if start_from is None:
         sets |= {"boundaries.inlet.ramp": 0.0, "numerics.fsi.start": "steady"}
+    if radius is not None:
+        sets["numerics.fsi.mesh_motion_radius"] = radius
+    if newton_tol is not None:
+        sets["numerics.fsi.newton_tol"] = newton_tol
     level_sets = dict(sets)
     sets |= _time_sets(scheme, rho_inf, dt)
     sc = load_scene(spec["scene"], [f"{k}={v}" for k, v in sets.items()])
@@ -160,6 +167,8 @@ def run(case: str = "fsi3", level: str = "quick", steps: int = 40, start_from: s
                     "threads": {k: os.environ.get(k) for k in ("OMP_NUM_THREADS", "MKL_NUM_THREADS",
                                                                  "OPENBLAS_NUM_THREADS", "KMP_BLOCKTIME")}},
         "mesh_motion": "inside the monolithic Newton system (no separate solve)",
+        "mesh_motion_radius_m": sc.numerics.mesh_motion_radius,
+        "newton_tol": sc.numerics.newton_tol,
     }
 
 
@@ -176,6 +185,10 @@ def main(argv=None) -> None:
                     help="time scheme (default: the scene's)")
     ap.add_argument("--rho", type=float, default=None, help="generalized-alpha: rho_inf")
     ap.add_argument("--dt", type=float, default=None, help="time step [s] (default: the scene's)")
+    ap.add_argument("--mesh-motion-radius", type=float, default=None, metavar="R",
+                    help="move the mesh only within R [m] of the tail (default: the scene's)")
+    ap.add_argument("--newton-tol", type=float, default=None, metavar="TOL",
+                    help="relative Newton step tolerance (default: the scene's)")
     ap.add_argument("--out", default="lessons/verification/generated/bench")
     a = ap.parse_args(argv)
     if a.steps < 1:
@@ -184,10 +197,19 @@ def main(argv=None) -> None:
         ap.error(f"--dt {a.dt}: must be positive")
     if a.rho is not None and not 0.0 <= a.rho <= 1.0:
         ap.error(f"--rho {a.rho}: rho_inf lies in [0, 1]")
-    res = run(a.case, a.level, a.steps, a.start_from, a.newton, a.scheme, a.rho, a.dt)
+    if a.mesh_motion_radius is not None and not a.mesh_motion_radius >= 0:
+        ap.error(f"--mesh-motion-radius {a.mesh_motion_radius}: must be a length >= 0 [m]")
+    if a.newton_tol is not None and not 0 < a.newton_tol <= 1e-2:
+        ap.error(f"--newton-tol {a.newton_tol}: must lie in (0, 1e-2]")
+    res = run(a.case, a.level, a.steps, a.start_from, a.newton, a.scheme, a.rho, a.dt,
+              a.mesh_motion_radius, a.newton_tol)
     suffix = ("" if a.start_from is None else "_from_checkpoint") + ("" if a.newton == "cost" else f"_{a.newton}")
     if a.scheme is not None or a.dt is not None:
         suffix += f"_{res['time_scheme']}_dt{res['dt_s']:g}"
+    if a.mesh_motion_radius is not None:
+        suffix += f"_R{a.mesh_motion_radius:g}"
+    if a.newton_tol is not None:
+        suffix += f"_tol{a.newton_tol:g}"
     path = Path(a.out) / f"bench_fsi_{a.case}_{a.level}{suffix}.json"
     write_json(path, res)
     w = res["wall_s"]

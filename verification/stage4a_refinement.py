@@ -42,7 +42,7 @@ from pathlib import Path
 
 import numpy as np
 
-from streamer.scene import load_scene
+from streamer.scene import load_scene, with_later_keys
 from streamer.signals import growth_rate, periodic_stats
 
 from .convergence import gci_table, mesh_band
@@ -77,7 +77,9 @@ def same_run(recorded: dict, scene: dict) -> bool:
     """Two scene records (``Scene.to_dict()``) describe the same FSI run: the same geometry,
     physics, boundaries, materials, mesh, FSI numerics, linear solver, Δt and scheme. Keys a run
     with the transport off does not read (the transport's numerics, added or re-defaulted since
-    the run was made) do not count — unlike the checkpoint's fingerprint, which a resume needs."""
+    the run was made) do not count — unlike the checkpoint's fingerprint, which a resume needs.
+    A key added since (``streamer.scene.KEYS_ADDED_LATER``) counts at the value the run had."""
+    recorded, scene = with_later_keys(recorded), with_later_keys(scene)
     if recorded["physics"].get("transport", "off") != "off" or scene["physics"].get("transport", "off") != "off":
         return recorded == scene
     for k in ("geometry", "physics", "boundaries", "materials"):

@@ -319,6 +319,39 @@ class _Group:
     row_mask: dict = field(default_factory=dict)  # test field -> (6, nel) 0/1 mask of kept rows
     test_T: dict = field(default_factory=dict)  # (test field, α range) -> masked test functions, for matmul
     trial_T: dict = field(default_factory=dict)  # field -> (nel, nq, 3, nloc), for matmul
+    #: the fields the group's coefficients read and its rows test (``None``: all)
+    active_fields: tuple | None = None
+
+
+#: names of the element groups that hold fluid (the ALE fluid, and the fluid where the mesh is
+#: held fixed beyond ``mesh_motion_radius``)
+FLUID_GROUPS = ("fluid", "fluid-fixed")
+
+_FIXED_MESH = (0, 1, 4)  # vx, vy, p of a moving problem's fields (vx, vy, ux, uy, p)
+
+
+def _fixed_mesh_fluid_coefficients(Z, H):
+    """:func:`fluid_coefficients` of a moving problem's fluid where the mesh is held fixed
+    (u = ∂_t u = 0): the fixed-mesh form on (vx, vy, p), no mesh-motion rows."""
+    R3 = fluid_coefficients(Z[list(_FIXED_MESH)], H, moving=False)
+    R = np.zeros_like(Z)
+    R[list(_FIXED_MESH)] = R3
+    return R
+
+
+def _fixed_mesh_fluid_derivatives(Z, H):
+    """:func:`fluid_derivatives` to go with :func:`_fixed_mesh_fluid_coefficients`."""
+    R3, D3 = fluid_derivatives(Z[list(_FIXED_MESH)], H, moving=False)
+    R = np.zeros_like(Z)
+    R[list(_FIXED_MESH)] = R3
+    return R, {(_FIXED_MESH[tf], a, _FIXED_MESH[f], b): d for (tf, a, f, b), d in D3.items()}
+
+
+def _subgroup(g: "_Group", mask: np.ndarray, name: str) -> "_Group":
+    """The elements ``mask`` of group ``g`` as a group of their own (shape functions sliced)."""
+    return _Group(name=name, elements=g.elements[mask], dofs2=g.dofs2[:, mask], dofs1=g.dofs1[:, mask],
+                  phi2=g.phi2[:, :, mask], phi1=g.phi1[:, :, mask], dx=g.dx[mask],
+                  coefficients=g.coefficients, derivatives=g.derivatives, inputs=list(g.inputs))
 
 
 def _shape_functions(basis: skfem.CellBasis) -> np.ndarray:
@@ -356,6 +389,12 @@ class FSIProblem:
         structure stiffer, whatever their size, so that a large deflection is carried outwards
         instead of being absorbed by the small elements at a corner (Turek–Hron FSI2's flag tip)
     stiffening_length : ℓ [m] of ``stiffening_by = "distance"`` (the mesh size on the interface)
+    mesh_motion_radius : R [m]: the mesh moves only within R of the elastic solid (its reference
+        nodes); farther fluid nodes are held fixed, which removes their displacement unknowns
+        (``None`` or 0: the whole fluid mesh moves, fixed on the outer boundary and the rigid body).
+        The mesh motion is a numerical device, not physics: any extension that keeps the elements
+        valid gives the same continuous solution; R trades unknowns against how far the tail's
+        deflection is spread (det F), see :meth:`min_det`
     intorder : quadrature order (4: exact for the P2 mass terms on affine elements)
     min_det : :meth:`check` fails (the step is retried smaller) when det F drops below this
     solid_subdomain, rigid_subdomain, fluid_subdomain : subdomain names
@@ -373,6 +412,7 @@ class FSIProblem:
         mesh_stiffening: float = 1.0,
         stiffening_by: str = "area",
         stiffening_length: float | None = None,
+        mesh_motion_radius: float | None = None,
         intorder: int = 4,
         fluid_subdomain: str = "fluid",
         solid_subdomain: str = "tail",
@@ -392,6 +432,9 @@ class FSIProblem:
         if stiffening_by == "distance" and not (stiffening_length and stiffening_length > 0):
             raise ValueError(f"FSIProblem: stiffening_length = {stiffening_length!r} is not allowed "
                              "with stiffening_by = 'distance': expected a positive length [m]")
+        if mesh_motion_radius is not None and not (np.isfinite(mesh_motion_radius) and mesh_motion_radius >= 0):
+            raise ValueError(f"FSIProblem: mesh_motion_radius = {mesh_motion_radius!r} is not allowed: "
+                             "expected a length >= 0 [m] (0 or None: the whole fluid mesh moves)")
         t0 = time.perf_counter()
         self.mesh, self.fluid, self.solid, self.inlet, self.walls = mesh, fluid, solid, inlet, walls
         self.outlet = outlet
@@ -419,6 +462,14 @@ class FSIProblem:
         if solid is not None and solid_elems.size == 0:
             raise ValueError(f"FSIProblem: the mesh has no {solid_subdomain!r} elements for the solid")
         solid_dofs = np.unique(full2.element_dofs[:, solid_elems]) if solid is not None else np.zeros(0, int)
+        solid_tree = None  # the solid's vertices, for distances from it (built when needed)
+        if solid is not None and fluid is not None and (mesh_motion_radius or stiffening_by == "distance"):
+            from scipy.spatial import cKDTree
+
+            solid_tree = cKDTree(mesh.p[:, np.unique(mesh.t[:3, solid_elems])].T)
+        far2 = None  # P2 nodes where the mesh is held fixed (beyond mesh_motion_radius of the solid)
+        if solid_tree is not None and mesh_motion_radius:
+            far2 = solid_tree.query(self.doflocs.T)[0] > mesh_motion_radius
         if fluid is not None:
             g = self._make_group("fluid", mesh, fluid_elems, intorder,
                                  lambda Z, H: fluid_coefficients(Z, H, self.moving))
@@ -429,20 +480,31 @@ class FSIProblem:
                         + [(nf - 1, 0)])
             chi = float(mesh_stiffening)
             if stiffening_by == "distance" and solid is not None:
-                from scipy.spatial import cKDTree
-
                 centroids = mesh.p[:, mesh.t[:3, fluid_elems]].mean(axis=1).T
-                solid_nodes = mesh.p[:, np.unique(mesh.t[:3, solid_elems])].T
-                dist = cKDTree(solid_nodes).query(centroids)[0]
+                dist = solid_tree.query(centroids)[0]
                 alpha = (stiffening_length / (dist + stiffening_length)) ** chi
             else:
                 areas = g.dx.sum(axis=1)
                 alpha = (areas.min() / areas) ** chi
             self._H_common["fluid"] = {"rho": fluid.rho, "mu": fluid.mu, "alpha": alpha[:, None]}
+            if far2 is not None and far2[g.dofs2].all(axis=0).any():
+                # elements whose every node is held fixed: the fluid on a fixed mesh there (F = I,
+                # no mesh velocity, no mesh-motion rows), the same residual and Jacobian at the
+                # free dofs as the ALE form with u = 0, at a third of the pointwise work
+                fixed_el = far2[g.dofs2].all(axis=0)
+                gf = _subgroup(g, fixed_el, "fluid-fixed")
+                gf.coefficients = _fixed_mesh_fluid_coefficients
+                gf.derivatives = _fixed_mesh_fluid_derivatives
+                gf.inputs = [(0, 0), (0, 1), (0, 2), (1, 0), (1, 1), (1, 2), (4, 0)]
+                gf.active_fields = (0, 1, 4)
+                self._H_common["fluid-fixed"] = {"rho": fluid.rho, "mu": fluid.mu}
+                g = _subgroup(g, ~fixed_el, "fluid")
+                self._H_common["fluid"]["alpha"] = alpha[~fixed_el, None]
+                self.groups.append(gf)
             if self.moving:  # interface u rows belong to the solid
                 keep = ~np.isin(g.dofs2, solid_dofs)
                 g.row_mask = {2: keep.astype(float), 3: keep.astype(float)}
-            self.groups.append(g)
+            self.groups.insert(0, g)
         if solid is not None:
             g = self._make_group("solid", mesh, solid_elems, intorder, solid_coefficients)
             g.inputs = [(0, 0), (1, 0), (2, 0), (2, 1), (2, 2), (3, 0), (3, 1), (3, 2)]
@@ -487,9 +549,12 @@ class FSIProblem:
         if self.moving:
             # the mesh is fixed on the outer boundary and on the rigid head; it moves elsewhere
             u_fixed = vel_fixed if fluid is None else np.union1d(vel_fixed, outer)
+            if far2 is not None:
+                u_fixed = np.union1d(u_fixed, np.flatnonzero(far2))
             u_fixed = np.setdiff1d(u_fixed, np.setdiff1d(solid_dofs, rigid2))
             fixed += [self.index(2, u_fixed), self.index(3, u_fixed)]
-        used1 = np.unique(self.groups[0].dofs1) if fluid is not None else np.zeros(0, int)
+        used1 = (np.unique(np.concatenate([g.dofs1.ravel() for g in self.groups if g.name in FLUID_GROUPS]))
+                 if fluid is not None else np.zeros(0, int))
         fixed.append(self.index(self.ip, np.setdiff1d(np.arange(self.N1), used1)))
         D = np.unique(np.concatenate(fixed))
         self.dirichlet = D
@@ -562,7 +627,8 @@ class FSIProblem:
         else:
             H["c0"] = hist["c0"]
             H["vh"] = self._values(g, hist["xh"], (0, 1))
-            H["uh"] = self._values(g, hist["xh"], (2, 3)) if self.moving else np.zeros((2, nel, nq))
+            H["uh"] = (self._values(g, hist["xh"], (2, 3)) if self.moving and g.active_fields is None
+                       else np.zeros((2, nel, nq)))
         return H
 
     def _values(self, g: _Group, x: np.ndarray, fields: Sequence[int]) -> np.ndarray:
@@ -578,6 +644,9 @@ class FSIProblem:
         Z = np.empty((nf, 3) + g.dx.shape)
         nel, nq = g.dx.shape
         for f in range(nf):
+            if g.active_fields is not None and f not in g.active_fields:
+                Z[f] = 0.0
+                continue
             _, dofs = self._field_phi(g, f)
             trial = self._trial_layout(g, f).reshape(nel, 3 * nq, -1)  # (nel, (q, s), b)
             local = x[self.index(f, dofs)].T[:, :, None]  # (nel, b, 1)
@@ -731,7 +800,7 @@ class FSIProblem:
             if use:
                 rows, vals = [], []
                 nel, nq = g.dx.shape
-                for tf in range(len(self.fields)):
+                for tf in (range(len(self.fields)) if g.active_fields is None else g.active_fields):
                     _, dofs = self._field_phi(g, tf)
                     test = self._test_layout(g, tf, slice(0, 3))  # (nel, a, (q, s))
                     weighted = (Rq[tf] * g.dx).transpose(1, 2, 0).reshape(nel, 3 * nq, 1)
@@ -822,7 +891,7 @@ class FSIProblem:
         """
         if self.fluid is None:
             return float("nan"), float("nan")
-        R = self.residual_and_jacobian(x, None, hist, jacobian=False, groups=("fluid",))[0]
+        R = self.residual_and_jacobian(x, None, hist, jacobian=False, groups=FLUID_GROUPS)[0]
         bnd = self.mesh.boundaries
         full2 = skfem.Basis(self.mesh, ElementTriP2(), intorder=1)
         d = np.unique(np.concatenate([full2.get_dofs(bnd[b]).all() for b in self.body_boundaries]))
@@ -834,8 +903,9 @@ class FSIProblem:
         before any element inverts."""
         min_det = self.min_det_limit if min_det is None else min_det
         d = self.min_det(x)
-        rec = {f"min_det_{g.name}": d[g.name] for g in self.groups}
-        for g in self.groups:
+        checked = [g for g in self.groups if g.active_fields is None]  # a fixed mesh has det F = 1
+        rec = {f"min_det_{g.name}": d[g.name] for g in checked}
+        for g in checked:
             if d[g.name] < min_det:
                 el = d[g.name + "_element"]
                 c = self.mesh.p[:, self.mesh.t[:3, el]].mean(axis=1)
@@ -855,6 +925,8 @@ class FSIProblem:
         """Minimum of J = det(I + ∇u) at the quadrature points, per group (1 on a fixed mesh)."""
         out = {}
         for g in self.groups:
+            if g.active_fields is not None:  # the fluid where the mesh is held fixed
+                continue
             if not self.moving:
                 out[g.name] = 1.0
                 continue
