@@ -68,6 +68,7 @@ nav:
       - "Stage 4a: long runs": verification/generated/stage4a/report.md
       - "Stage 4a: FSI2, FSI3 and CFD3, accuracy and cost": verification/turek_hron_fsi3.md
       - "Stage 4a: the time scheme (BDF2, generalized-α)": verification/time_scheme.md
+      - "Stage 4a: how far the mesh must move": verification/mesh_motion_radius.md
       - "Stage 4b: transport on the moving mesh": verification/stage4b.md
       - "Stage 4b: transport mesh": verification/stage4b_mesh.md
       - "Stage 4b: the streamer (quick)": verification/generated/stage4b/report.md

@@ -810,6 +810,19 @@ if not quick:
            f"(resolved), {amp[1]:.4f} (unresolved; BDF2 {r1[0]:.8f}, {r1[1]:.4f}); energy / exact after "
            f"{PERIODS} periods: resolved {run_s[-1][0]:.6f}, unresolved {run_s[-1][1]:.3e} "
            f"(BDF2 {E_o['BDF2'][-1, 0]:.6f}, {E_o['BDF2'][-1, 1]:.3e})")
+    # 5. FSI1 with the mesh held fixed beyond R = 0.1 m of the flag
+    pr_w = FSIProblem(mesh0, FluidModel(RHO_F, MU_F), solid("CSM"), InletProfile("parabolic", 0.2))
+    pr_r = FSIProblem(mesh0, FluidModel(RHO_F, MU_F), solid("CSM"), InletProfile("parabolic", 0.2),
+                      mesh_motion_radius=0.1)
+    out5 = {}
+    for name, p_ in (("whole", pr_w), ("R", pr_r)):
+        x5, _ = static_solve(p_)
+        out5[name] = (p_.free.size, tip(p_, x5), p_.forces(x5), p_.min_det(x5)["fluid"])
+    (nw_, uw, fw, dw), (nr_, ur, fr, dr) = out5["whole"], out5["R"]
+    say_ex(f"5. FSI1 (h = {H0:g}): {nw_} unknowns with the whole mesh moving, {nr_} with R = 0.1 m "
+           f"({100 * (1 - nr_ / nw_):.0f} % fewer); changes: ux {100 * (ur[0] / uw[0] - 1):+.3f} %, "
+           f"uy {100 * (ur[1] / uw[1] - 1):+.3f} %, drag {100 * (fr[0] / fw[0] - 1):+.4f} %, "
+           f"lift {100 * (fr[1] / fw[1] - 1):+.3f} %; min det F of the mesh map {dw:.5f} -> {dr:.5f}")
     (args.out / "lesson4_exercise.txt").write_text("\n".join(ex) + "\n")
 
 # =========================================================================== the checks
