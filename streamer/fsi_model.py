@@ -30,7 +30,7 @@ from .physics.fsi import FluidModel, FSIProblem, InletProfile, SolidModel
 from .scene import Scene
 from .signals import onset_time, periodic_stats
 from .solvers.newton import NewtonSolver
-from .solvers.stepping import State, StepFailure, time_steps
+from .solvers.stepping import CyclePredictor, State, StepFailure, time_steps
 
 log = logging.getLogger(__name__)
 
@@ -50,6 +50,8 @@ def scene_fingerprint(scene: Scene) -> str:
     keep = {k: d[k] for k in ("geometry", "physics", "boundaries", "materials")}
     n = dict(d["numerics"])
     n.pop("time", None)
+    # Newton's initial guess changes the state only within the Newton tolerance: a speed choice
+    n["fsi"] = {k: v for k, v in n.get("fsi", {}).items() if k != "predictor"}
     if d["physics"]["transport"] == "off":  # keys that only the transport reads
         for k in ("element_order", "supg", "shock_capturing", "transport_mesh"):
             n.pop(k, None)
@@ -228,7 +230,27 @@ class FSIModel:
         """The accepted states from ``state`` to the scene's end time (a generator)."""
         n = self.scene.numerics
         yield from time_steps(self.problem, state, n.t_end, n.dt, dt_min=n.dt_min or None,
-                              scheme=n.time_scheme, newton=self.newton(), rho_inf=n.rho_inf)
+                              scheme=n.time_scheme, newton=self.newton(), rho_inf=n.rho_inf,
+                              predictor=self.predictor())
+
+    def cycle_signal(self):
+        """x ↦ the scalar whose period :class:`~streamer.solvers.stepping.CyclePredictor` measures:
+        the tail tip's transverse displacement, or on a fixed mesh the transverse velocity one
+        head diameter behind the tip (the shed wake)."""
+        pr = self.problem
+        if pr.moving:
+            return lambda x: float(pr.split(x)["u"][1, self.tip_dof])
+        g = self._geometry()
+        tip = np.asarray(g.tip_point, dtype=float)
+        wake = pr.nearest_dof(tip + np.array([g.head_diameter, 0.0]))
+        return lambda x: float(pr.split(x)["v"][1, wake])
+
+    def predictor(self) -> CyclePredictor | None:
+        """Newton's initial guesses: None (the polynomial :func:`predict`) or a
+        :class:`~streamer.solvers.stepping.CyclePredictor` (``numerics.fsi.predictor = "cycle"``)."""
+        if self.scene.numerics.predictor != "cycle":
+            return None
+        return CyclePredictor(self.cycle_signal())
 
     # ------------------------------------------------------------------ run
     def run(self, quiet: bool = True, observers: Sequence = (), resume: State | None = None,

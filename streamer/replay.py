@@ -79,6 +79,7 @@ def motion_definition(scene: Scene) -> dict:
     fsi = dict(n["fsi"])
     if fsi.get("mesh_motion_radius") == 0.0:  # a key added later: recordings made before lack it
         del fsi["mesh_motion_radius"]
+    fsi.pop("predictor", None)  # Newton's initial guess: the same motion to the Newton tolerance
     time_keys = {"dt": n["time"]["dt"], "scheme": n["time"]["scheme"]}
     if n["time"]["scheme"] == "generalized-alpha":
         time_keys["rho_inf"] = n["time"]["rho_inf"]

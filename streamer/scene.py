@@ -206,6 +206,12 @@ SCHEMA: dict[str, Any] = {
                                       doc="the mesh moves only within this distance of the elastic "
                                       "solid; farther fluid nodes stay fixed and lose their "
                                       "displacement unknowns (0: the whole fluid mesh moves)"),
+            "predictor": Key("str", "polynomial", choices=("polynomial", "cycle"),
+                             doc="Newton's initial guess each step: the quadratic through the "
+                             "last two states ('polynomial'), or, once the tail's motion is "
+                             "periodic, the step the run took one period earlier ('cycle': "
+                             "fewer Newton iterations in a limit cycle; the same solution to "
+                             "the Newton tolerance)"),
             "newton_tol": Key("float", 1.0e-6, minimum=0.0, maximum=1e-2,
                               doc="relative Newton step tolerance of each time step"),
             "min_det": Key("float", 0.05, minimum=0.0, maximum=1.0,
@@ -255,7 +261,8 @@ class Geometry:
 #: key path → the value every run had before the key existed (see Scene.identity_dict)
 KEYS_ADDED_LATER = {("boundaries", "outlet"): "traction-free",
                     ("numerics", "time", "rho_inf"): 0.5,
-                    ("numerics", "fsi", "mesh_motion_radius"): 0.0}
+                    ("numerics", "fsi", "mesh_motion_radius"): 0.0,
+                    ("numerics", "fsi", "predictor"): "polynomial"}
 
 
 def with_later_keys(record: dict) -> dict:
@@ -333,6 +340,7 @@ class Numerics:
     mesh_stiffening: float = 1.0
     mesh_stiffening_by: str = "area"
     mesh_motion_radius: float = 0.0
+    predictor: str = "polynomial"
     newton_tol: float = 1e-6
     min_det: float = 0.05
     kick: float = 0.0
@@ -689,7 +697,8 @@ def _build(d: dict) -> Scene:
             output_interval=n["time"]["output_interval"], fsi_start=n["fsi"]["start"],
             mesh_stiffening=n["fsi"]["mesh_stiffening"],
             mesh_stiffening_by=n["fsi"]["mesh_stiffening_by"],
-            mesh_motion_radius=n["fsi"]["mesh_motion_radius"], newton_tol=n["fsi"]["newton_tol"],
+            mesh_motion_radius=n["fsi"]["mesh_motion_radius"], predictor=n["fsi"]["predictor"],
+            newton_tol=n["fsi"]["newton_tol"],
             min_det=n["fsi"]["min_det"], kick=n["fsi"]["kick"],
             transport_mesh=dict(n["transport_mesh"]), replay=dict(n["replay"])),
         write_fields=d["output"]["fields"],

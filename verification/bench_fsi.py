@@ -4,6 +4,7 @@
                                       [--steps 40] [--from RUN_DIR] [--newton cost|ratio|fresh]
                                       [--scheme bdf2|generalized-alpha] [--rho 0.5] [--dt DT]
                                       [--mesh-motion-radius R] [--newton-tol TOL]
+                                      [--predictor polynomial|cycle] [--warmup N]
                                       [--out lessons/verification/generated/bench]
 
 Starts from the steady flow past the rigid body at full inflow (no ramp), so that every step is
@@ -24,7 +25,10 @@ time scheme (``numerics.time.scheme``, ρ∞ ``--rho``) or step than the scene's
 too, which may have been written by either scheme: the state is the same (x_n, x_{n−1}, ∂_t x_n) —
 and add ``_<scheme>_dt<Δt>`` to the file name. ``--mesh-motion-radius R`` moves the mesh only
 within R [m] of the tail (``numerics.fsi.mesh_motion_radius``; fewer unknowns) and adds ``_R<R>``;
-``--newton-tol`` sets ``numerics.fsi.newton_tol`` and adds ``_tol<TOL>``.
+``--newton-tol`` sets ``numerics.fsi.newton_tol`` and adds ``_tol<TOL>``. ``--predictor cycle``
+starts each Newton solve from the previous cycle's step (``numerics.fsi.predictor``; adds
+``_cycle``), which needs two to three periods of history: ``--warmup N`` steps N times before the
+clock starts (adds ``_warm<N>``; the JSON counts how many timed steps each guess started).
 """
 
 
@@ -104,7 +108,8 @@ def checkpoint_state(start_from, case: str, level: str, sc, level_sets: dict):
 
 def run(case: str = "fsi3", level: str = "quick", steps: int = 40, start_from: str | None = None,
         newton_rule: str = "cost", scheme: str | None = None, rho_inf: float | None = None,
-        dt: float | None = None, radius: float | None = None, newton_tol: float | None = None) -> dict:
+        dt: float | None = None, radius: float | None = None, newton_tol: float | None = None,
+        predictor: str | None = None, warmup: int = 0) -> dict:
     spec = LEVELS[case]
     sets = dict(spec[level])
     if start_from is None:
@@ -113,6 +118,8 @@ def run(case: str = "fsi3", level: str = "quick", steps: int = 40, start_from: s
         sets["numerics.fsi.mesh_motion_radius"] = radius
     if newton_tol is not None:
         sets["numerics.fsi.newton_tol"] = newton_tol
+    if predictor is not None:
+        sets["numerics.fsi.predictor"] = predictor
     level_sets = dict(sets)
     sets |= _time_sets(scheme, rho_inf, dt)
     sc = load_scene(spec["scene"], [f"{k}={v}" for k, v in sets.items()])
@@ -131,9 +138,19 @@ def run(case: str = "fsi3", level: str = "quick", steps: int = 40, start_from: s
     t_diag = 0.0
     t0 = time.perf_counter()
     n = 0
-    t_start = state.t
-    for state in time_steps(pr, state, t_start + steps * dt, dt, newton=nw,
-                            scheme=sc.numerics.time_scheme, rho_inf=sc.numerics.rho_inf):
+    t_start = t_timed = state.t
+    guesses = {"cycle": 0, "polynomial": 0}
+    for k, state in enumerate(time_steps(pr, state, t_start + (warmup + steps) * dt, dt, newton=nw,
+                                         scheme=sc.numerics.time_scheme, rho_inf=sc.numerics.rho_inf,
+                                         predictor=model.predictor())):
+        if k < warmup:  # untimed steps (a cycle predictor's history fills)
+            if k == warmup - 1:
+                for key in pr.timings:
+                    pr.timings[key] = 0
+                nw.stats = {key: 0 * v for key, v in nw.stats.items()}
+                t_timed, t0 = state.t, time.perf_counter()
+            continue
+        guesses[state.info.get("guess", "polynomial")] += 1
         t1 = time.perf_counter()
         r0 = pr.timings["residual"]
         model.sample(state)
@@ -149,6 +166,8 @@ def run(case: str = "fsi3", level: str = "quick", steps: int = 40, start_from: s
         **({"rho_inf": sc.numerics.rho_inf} if sc.numerics.time_scheme == "generalized-alpha" else {}),
         "newton_rule": newton_rule,
         "start": "steady flow, full inflow" if start_from is None else f"checkpoint at t = {t_start:g} s of {start_from}",
+        "warmup_steps": warmup, "timed_from_s": t_timed, "predictor": sc.numerics.predictor,
+        "steps_from_guess": guesses,
         "unknowns": int(pr.free.size), "elements": int(model.mesh.nelements),
         "wall_s": {"build": t_build, "initial_steady_flow": t_init, "steps_total": wall,
                    "per_step": per_step,
@@ -189,10 +208,16 @@ def main(argv=None) -> None:
                     help="move the mesh only within R [m] of the tail (default: the scene's)")
     ap.add_argument("--newton-tol", type=float, default=None, metavar="TOL",
                     help="relative Newton step tolerance (default: the scene's)")
+    ap.add_argument("--predictor", choices=("polynomial", "cycle"), default=None,
+                    help="Newton's initial guess (numerics.fsi.predictor; default: the scene's)")
+    ap.add_argument("--warmup", type=int, default=0, metavar="N",
+                    help="step N times before timing (a cycle predictor needs 2-3 periods)")
     ap.add_argument("--out", default="lessons/verification/generated/bench")
     a = ap.parse_args(argv)
     if a.steps < 1:
         ap.error(f"--steps {a.steps}: must be at least 1")
+    if a.warmup < 0:
+        ap.error(f"--warmup {a.warmup}: must be at least 0")
     if a.dt is not None and not a.dt > 0:
         ap.error(f"--dt {a.dt}: must be positive")
     if a.rho is not None and not 0.0 <= a.rho <= 1.0:
@@ -202,7 +227,7 @@ def main(argv=None) -> None:
     if a.newton_tol is not None and not 0 < a.newton_tol <= 1e-2:
         ap.error(f"--newton-tol {a.newton_tol}: must lie in (0, 1e-2]")
     res = run(a.case, a.level, a.steps, a.start_from, a.newton, a.scheme, a.rho, a.dt,
-              a.mesh_motion_radius, a.newton_tol)
+              a.mesh_motion_radius, a.newton_tol, a.predictor, a.warmup)
     suffix = ("" if a.start_from is None else "_from_checkpoint") + ("" if a.newton == "cost" else f"_{a.newton}")
     if a.scheme is not None or a.dt is not None:
         suffix += f"_{res['time_scheme']}_dt{res['dt_s']:g}"
@@ -210,6 +235,10 @@ def main(argv=None) -> None:
         suffix += f"_R{a.mesh_motion_radius:g}"
     if a.newton_tol is not None:
         suffix += f"_tol{a.newton_tol:g}"
+    if a.predictor is not None:
+        suffix += f"_{a.predictor}"
+    if a.warmup:
+        suffix += f"_warm{a.warmup}"
     path = Path(a.out) / f"bench_fsi_{a.case}_{a.level}{suffix}.json"
     write_json(path, res)
     w = res["wall_s"]

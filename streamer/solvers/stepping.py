@@ -39,7 +39,7 @@ from .newton import NewtonSolver
 
 log = logging.getLogger(__name__)
 
-__all__ = ["State", "StepFailure", "bdf_weights", "generalized_alpha_parameters",
+__all__ = ["State", "StepFailure", "CyclePredictor", "bdf_weights", "generalized_alpha_parameters",
            "generalized_alpha_weights", "time_derivative", "predict", "time_steps", "advance",
            "SCHEMES"]
 
@@ -171,17 +171,156 @@ def predict(state: State, dt: float) -> np.ndarray:
     return state.x + dt * xdot + (dt * dt) * curvature
 
 
+def _relative_max(a: np.ndarray, ref: np.ndarray) -> float:
+    return float(np.max(np.abs(a - ref)) / max(float(np.max(np.abs(ref))), 1e-300))
+
+
+class CyclePredictor:
+    """Newton's initial guess from the previous cycle of a periodic motion (a limit cycle).
+
+    In a self-excited oscillation the whole state repeats with the period T, so the step from
+    x(t_n) to x(t_n + Δt) is nearly the step the run took one period earlier:
+
+        x_guess = x_n + X(t_n + Δt − T) − X(t_n − T),
+
+    with X the cubic Lagrange interpolant of the stored states (a period need not be a whole
+    number of steps). Its error is the cycle's change over a period plus an O(Δt⁴ ẍ'') term,
+    where :func:`predict`'s quadratic misses by O(Δt³) in the rate of the motion; with ~25 steps
+    per period that is a start tens of times closer and fewer Newton iterations per step.
+
+    T is measured from the upward crossings of ``signal(x)`` (a scalar of the state, e.g. the
+    tail tip's transverse displacement) through the middle of its range over the stored states,
+    as the latest crossing-to-crossing time; it is trusted when the last two periods agree to
+    ``period_tol``. Until then, or while the motion is not periodic, every guess is
+    :func:`predict`'s. Both guesses are formed at every step and compared with the converged
+    state a posteriori (vector arithmetic, no assembly): the next step starts from the one that
+    was closer last time, so a transient, a retry with a smaller Δt or a motion that is not
+    periodic costs nothing beyond the polynomial guess. Stores at most ``max_states`` states
+    (the memory: max_states × the unknowns × 8 bytes), kept to 1.5 periods once T is known.
+    The history is not checkpointed: a resumed run predicts polynomially for its first period.
+    """
+
+    def __init__(self, signal, *, max_states: int = 200, period_tol: float = 0.02):
+        if max_states < 8:
+            raise ValueError(f"CyclePredictor: max_states = {max_states!r} must be at least 8")
+        if not 0 < period_tol < 1:
+            raise ValueError(f"CyclePredictor: period_tol = {period_tol!r} must lie in (0, 1)")
+        self.signal, self.max_states, self.period_tol = signal, int(max_states), float(period_tol)
+        self.times: list[float] = []
+        self.states: list[np.ndarray] = []
+        self.sig_t: list[float] = []  # the scalar signal, kept longer than the states
+        self.sig_v: list[float] = []
+        self.period: float | None = None
+        self._last: dict[str, np.ndarray] = {}  # the guesses of the step under way
+        self._t_last: float | None = None
+        self.use_cycle = False
+        #: per accepted step: which guess it started from and the relative errors of both
+        self.record: dict = {"steps": 0, "cycle_steps": 0, "last_error": {}}
+
+    def reset(self) -> None:
+        """Forget the history (a run restarted from another state)."""
+        self.__init__(self.signal, max_states=self.max_states, period_tol=self.period_tol)
+
+    def _measure_period(self) -> float | None:
+        v = np.asarray(self.sig_v)
+        t = np.asarray(self.sig_t)
+        if v.size < 8:
+            return None
+        level = 0.5 * (v.max() + v.min())
+        up = np.nonzero((v[:-1] < level) & (v[1:] >= level))[0]
+        if up.size < 3:
+            return None
+        tc = np.array([self._crossing(t, v, i, level) for i in up[-3:]])
+        p1, p2 = tc[-1] - tc[-2], tc[-2] - tc[-3]
+        return float(p1) if abs(p1 - p2) <= self.period_tol * p1 else None
+
+    @staticmethod
+    def _crossing(t: np.ndarray, v: np.ndarray, i: int, level: float) -> float:
+        """The time where v crosses ``level`` upwards between samples i and i + 1: inverse cubic
+        interpolation t(v) through samples i − 1 … i + 2 (i − 2 … i + 1 at the newest sample)
+        where they rise monotonically (error
+        O(Δt⁴), so that T's error does not spoil the guess), linear otherwise."""
+        lo = min(i - 1, v.size - 4)  # centred, or one back at the newest sample
+        hi = lo + 4
+        if lo >= 0 and np.all(np.diff(v[lo:hi]) > 0):
+            vn, tn = v[lo:hi], t[lo:hi]
+            return float(sum(tn[j] * np.prod([(level - vn[k]) / (vn[j] - vn[k]) for k in range(4) if k != j])
+                             for j in range(4)))
+        return float(t[i] + (level - v[i]) / (v[i + 1] - v[i]) * (t[i + 1] - t[i]))
+
+    def _interpolate(self, s: float) -> np.ndarray | None:
+        t = self.times
+        if len(t) < 4 or not t[0] <= s <= t[-1]:
+            return None
+        i = int(np.searchsorted(t, s, side="right")) - 1
+        lo = min(max(i - 1, 0), len(t) - 4)
+        nodes = t[lo:lo + 4]
+        out = np.zeros_like(self.states[lo])
+        for j, tj in enumerate(nodes):
+            w = np.prod([(s - tk) / (tj - tk) for k, tk in enumerate(nodes) if k != j])
+            out += w * self.states[lo + j]
+        return out
+
+    def cycle_guess(self, state: State, dt: float) -> np.ndarray | None:
+        """x_n + X(t_n + Δt − T) − X(t_n − T), or None without a trusted period and history."""
+        if self.period is None or not self.times or abs(self.times[-1] - state.t) > 1e-12 * max(1.0, abs(state.t)):
+            return None
+        a, b = self._interpolate(state.t - self.period), self._interpolate(state.t + dt - self.period)
+        if a is None or b is None:
+            return None
+        return state.x + (b - a)
+
+    def __call__(self, state: State, dt: float) -> np.ndarray:
+        """The guess for x(t_n + Δt): the cycle's or :func:`predict`'s (see the class)."""
+        poly = predict(state, dt)
+        cyc = self.cycle_guess(state, dt)
+        self._last = {"polynomial": poly} | ({"cycle": cyc} if cyc is not None else {})
+        self._t_last = state.t + dt
+        return cyc if (cyc is not None and self.use_cycle) else poly
+
+    @property
+    def current_guess(self) -> str:
+        """Which guess the step under way started from ("cycle" or "polynomial")."""
+        return "cycle" if (self.use_cycle and "cycle" in self._last) else "polynomial"
+
+    def observe(self, state: State) -> None:
+        """Take an accepted state: score the guesses made for it, store it, update T."""
+        if self._t_last is not None and abs(self._t_last - state.t) <= 1e-9 * max(state.dt, 1e-300) and self._last:
+            err = {k: _relative_max(g, state.x) for k, g in self._last.items()}
+            self.record["steps"] += 1
+            self.record["cycle_steps"] += int(self.use_cycle and "cycle" in err)
+            self.record["last_error"] = err
+            self.use_cycle = "cycle" in err and err["cycle"] < err["polynomial"]
+        self._last, self._t_last = {}, None
+        if self.times and abs(state.t - self.times[-1]) <= 1e-12 * max(1.0, abs(state.t)):
+            return  # this state is stored already (a run's start after its last step)
+        if self.times and state.t < self.times[-1]:
+            self.reset()  # time went back: a new run from an earlier state
+        self.times.append(float(state.t))
+        self.states.append(state.x.copy())
+        self.sig_t.append(float(state.t))
+        self.sig_v.append(float(self.signal(state.x)))
+        del self.sig_t[:-4 * self.max_states], self.sig_v[:-4 * self.max_states]
+        self.period = self._measure_period()
+        if self.period is not None:  # 1.5 periods of states (and at least four) are enough
+            oldest = self.times[-1] - 1.5 * self.period - 4 * state.dt
+            while len(self.times) > 4 and self.times[1] <= oldest:
+                del self.times[0], self.states[0]
+        del self.times[:-self.max_states], self.states[:-self.max_states]
+
+
 def advance(problem, state: State, dt: float, newton: NewtonSolver, scheme: str = "bdf2",
-            rho_inf: float = 0.5) -> tuple[State | None, dict]:
+            rho_inf: float = 0.5, predictor=None) -> tuple[State | None, dict]:
     """One implicit step of size ``dt``; returns (new state or None, record).
 
     ``scheme="generalized-alpha"`` (with ``rho_inf``) takes a backward-Euler step when the state
-    carries no time derivative (a start), like BDF2 does."""
+    carries no time derivative (a start), like BDF2 does. ``predictor(state, dt)``: Newton's
+    initial guess for x_{n+1} (default :func:`predict`; a :class:`CyclePredictor`)."""
     if scheme not in SCHEMES:
         raise ValueError(f"time scheme {scheme!r} is not one of {SCHEMES}")
     t_new = state.t + dt
     alpha = scheme == "generalized-alpha" and time_derivative(state) is not None
-    guess = problem.apply_dirichlet(predict(state, dt), t_new)
+    guess = problem.apply_dirichlet((predictor or predict)(state, dt), t_new)
     if alpha:
         c0, xh, af = generalized_alpha_weights(state, dt, rho_inf)
         t_solve = state.t + af * dt
@@ -220,23 +359,28 @@ def advance(problem, state: State, dt: float, newton: NewtonSolver, scheme: str 
 
 def time_steps(problem, state: State, t_end: float, dt: float, *, dt_min: float | None = None,
                scheme: str = "bdf2", newton: NewtonSolver | None = None,
-               grow_back: bool = True, rho_inf: float = 0.5) -> Iterator[State]:
+               grow_back: bool = True, rho_inf: float = 0.5,
+               predictor: CyclePredictor | None = None) -> Iterator[State]:
     """Advance ``state`` to ``t_end`` with steps ``dt``, yielding every accepted state.
 
     A failed step is retried with half the step down to ``dt_min`` (default dt/64); after a
     success the step grows back towards ``dt`` (doubling). Raises :class:`StepFailure`.
+    ``predictor``: a :class:`CyclePredictor` that makes Newton's initial guesses and is shown
+    every accepted state (default: :func:`predict`).
     """
     if not (dt > 0 and np.isfinite(dt)):
         raise ValueError(f"time step dt = {dt!r} is not allowed: must be positive")
     dt_min = dt / 64 if dt_min is None else dt_min
     newton = newton or NewtonSolver()
+    if predictor is not None:
+        predictor.observe(state)
     h = min(dt, state.dt) if state.step > 0 else dt
     eps = 1e-9 * dt
     while state.t < t_end - eps:
         h_try = min(h, t_end - state.t)
         retries = []
         while True:
-            new, rec = advance(problem, state, h_try, newton, scheme, rho_inf)
+            new, rec = advance(problem, state, h_try, newton, scheme, rho_inf, predictor)
             if new is not None:
                 break
             retries.append({"dt": h_try, **rec})
@@ -252,6 +396,9 @@ def time_steps(problem, state: State, t_end: float, dt: float, *, dt_min: float 
         new.info["retries"] = len(retries)
         if retries:
             newton.refresh()
+        if predictor is not None:
+            new.info["guess"] = predictor.current_guess
+            predictor.observe(new)
         state = new
         if grow_back and h_try < dt:
             h = min(dt, 2 * h_try) if not retries else h_try
