@@ -24,14 +24,27 @@ def test_a_radius_is_metres_or_head_diameters():
 
 
 def test_a_setting_may_name_a_newton_tolerance():
-    assert mmr.parse_setting("5e-4", D) == (5e-4, None)
-    assert mmr.parse_setting("5e-4@1e-5", D) == (5e-4, 1e-5)
-    for bad in ("5e-4@", "5e-4@0", "5e-4@0.1", "5e-4@x", "-1@1e-5"):
+    assert mmr.parse_setting("5e-4", D) == (5e-4, None, None)
+    assert mmr.parse_setting("5e-4@1e-5", D) == (5e-4, 1e-5, None)
+    for bad in ("5e-4@", "5e-4@0", "5e-4@0.1", "5e-4@x", "-1@1e-5", "5e-4+quartic", "5e-4@1e-5+"):
         with pytest.raises(mmr.StudyError, match="not allowed"):
             mmr.parse_setting(bad, D)
     sets = mmr.radius_sets(5e-4, D, 2e-4, 0.25, None, 1e-5)
     assert load_scene("standard", sets).numerics.newton_tol == 1e-5
     assert mmr._folder(mmr.Path("r"), 5e-4, None, 1e-5).name == "q-R0.5mm-tol1e-05"
+
+
+def test_a_setting_may_ask_for_the_cycle_guess():
+    """``+cycle``: Newton's initial guess from the previous period (its own folder and key)."""
+    assert mmr.parse_setting("5e-4@1e-5+cycle", D) == (5e-4, 1e-5, "cycle")
+    assert mmr.parse_setting("0+cycle", D) == (0.0, None, "cycle")
+    sets = mmr.radius_sets(5e-4, D, 2e-4, 0.25, None, 1e-5, "cycle")
+    sc = load_scene("standard", sets)
+    assert sc.numerics.predictor == "cycle" and sc.numerics.newton_tol == 1e-5
+    assert mmr._folder(mmr.Path("r"), 5e-4, 0, 1e-5, "cycle").name == "h20-R0.5mm-tol1e-05-cycle"
+    rows = [{"radius": 5e-4, "newton_tol": 1e-5, "tol_set": True, "predictor": p} for p in ("cycle", None)]
+    assert [r["predictor"] for r in mmr._order(rows)] == [None, "cycle"]
+    assert mmr._reference(rows)["predictor"] is None  # no whole-mesh row: the first row
 
 
 def test_the_whole_mesh_run_is_the_tail_study_s_shipped_run_and_a_radius_adds_one_key():

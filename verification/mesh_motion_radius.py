@@ -1,7 +1,7 @@
 """Stage 4a: how far the mesh must move — the streamer's FSI with the mesh held fixed beyond R.
 
-    python -m verification.mesh_motion_radius [--radii 0,3e-4,5e-4,5e-4@1e-5] [--fsi-h 0] [--end 0.25]
-        [--dt 2e-4] [--jobs 2] [--bench-steps 50] [--replay-end 1.0] [--runs runs/radius]
+    python -m verification.mesh_motion_radius [--radii 0,3e-4,5e-4,5e-4@1e-5,5e-4@1e-5+cycle] [--fsi-h 0]
+        [--end 0.25] [--dt 2e-4] [--jobs 2] [--bench-steps 50] [--bench-warmup 70] [--replay-end 1.0] [--runs runs/radius]
         [--out lessons/verification/generated/mesh_motion_radius]
     python -m verification.mesh_motion_radius --render DIR   # rewrite the table and figure
 
@@ -15,7 +15,8 @@ solution, so R changes the answer only by a discretisation error, which this stu
 
 Each radius (``--radii``: lengths in metres, or in head diameters with a ``d`` suffix: ``1.5d``;
 0: the whole mesh moves; ``R@TOL``: with the relative Newton tolerance ``numerics.fsi.newton_tol``
-= TOL instead of the scene's 1e-6, the solver's other cost knob) runs the ``standard`` scene as the tail study's ``shipped`` variant does
+= TOL instead of the scene's 1e-6, the solver's other cost knob; ``+cycle`` after either: each
+Newton solve starts from the step one period earlier, ``numerics.fsi.predictor = "cycle"``) runs the ``standard`` scene as the tail study's ``shipped`` variant does
 (:func:`verification.tail_study.fsi_sets`: generalized-α ρ∞ = 0.5 from the kicked static state
 to ``--end``, the quick FSI mesh, or with ``--fsi-h 0`` the scene's own 20 µm mesh), through
 :func:`verification.stage4a_refinement.ensure_level` (single-threaded; finished folders reused,
@@ -26,7 +27,9 @@ and the wall time per step of the run (two runs sharing the two cores with ``--j
 ``--bench-steps N`` then times N steps from each run's checkpoint, one at a time (nothing else
 running, ``verification.bench_fsi`` in a process with ``OPENBLAS_NUM_THREADS=1 KMP_BLOCKTIME=0``,
 Pardiso on both cores): the split of a step in the limit cycle into factorisations, back-solves
-and assembly, and minutes per simulated second.
+and assembly, and minutes per simulated second. ``--bench-warmup W`` steps W times before each
+benchmark's clock starts (the cycle guess needs two to three periods of history; every setting
+gets the same W, so all time the same window).
 
 ``--replay-end T`` also replays the substrate from the static state to T seconds through each
 setting's recording, on the quick transport mesh (the tail study's replay,
@@ -75,11 +78,18 @@ def parse_radius(text: str, d: float) -> float:
     return value
 
 
-def parse_setting(text: str, d: float) -> tuple[float, float | None]:
-    """``R`` or ``R@TOL`` (:func:`parse_radius`; TOL a Newton tolerance in (0, 1e-2]) -> (R, TOL or None)."""
+def parse_setting(text: str, d: float) -> tuple[float, float | None, str | None]:
+    """``R``, ``R@TOL`` (:func:`parse_radius`; TOL a Newton tolerance in (0, 1e-2]), either with
+    ``+cycle`` (Newton's guess from the previous period, ``numerics.fsi.predictor``) -> (R, TOL or
+    None, "cycle" or None)."""
+    text, plus, guess = text.strip().partition("+")
+    if plus and guess.strip() != "cycle":
+        raise StudyError(f"--radii item {text + plus + guess!r} is not allowed: after '+' expected "
+                         "'cycle' (Newton's initial guess from the previous period)")
+    predictor = "cycle" if plus else None
     radius, at, tol = text.partition("@")
     if not at:
-        return parse_radius(radius, d), None
+        return parse_radius(radius, d), None, predictor
     try:
         value = float(tol)
     except ValueError:
@@ -87,30 +97,34 @@ def parse_setting(text: str, d: float) -> tuple[float, float | None]:
     if not 0 < value <= 1e-2:
         raise StudyError(f"--radii item {text!r} is not allowed: after '@' expected a Newton "
                          "tolerance in (0, 1e-2]")
-    return parse_radius(radius, d), value
+    return parse_radius(radius, d), value, predictor
 
 
 def radius_sets(radius: float, d: float, dt: float, end: float, h: float | None,
-                tol: float | None = None) -> list[str]:
+                tol: float | None = None, predictor: str | None = None) -> list[str]:
     """The run of one radius: the tail study's shipped FSI, with the mesh held beyond ``radius``
-    (and the Newton tolerance ``tol``, None: the scene's)."""
-    return fsi_sets("shipped", d, dt, end, h) + setting_keys(radius, tol)
+    (and the Newton tolerance ``tol``, None: the scene's; Newton's guess ``predictor``)."""
+    return fsi_sets("shipped", d, dt, end, h) + setting_keys(radius, tol, predictor)
 
 
-def _folder(runs: Path, radius: float, h: float | None, tol: float | None = None) -> Path:
+def _folder(runs: Path, radius: float, h: float | None, tol: float | None = None,
+            predictor: str | None = None) -> Path:
     return Path(runs) / (("h20" if h == 0 else "q" if h is None else f"h{1e6 * h:g}um") + f"-R{1e3 * radius:g}mm"
-                         + ("" if tol is None else f"-tol{tol:g}"))
+                         + ("" if tol is None else f"-tol{tol:g}") + ("" if predictor is None else f"-{predictor}"))
 
 
 def bench(folder: Path, radius: float, dt: float, h: float | None, steps: int,
-          tol: float | None = None) -> dict:
+          tol: float | None = None, predictor: str | None = None, warmup: int = 0) -> dict:
     """``verification.bench_fsi`` from the checkpoint in ``folder`` (its JSON, with the command)."""
     level = "documented" if h == 0 else "quick"
     out = folder / "bench"
     cmd = [sys.executable, "-m", "verification.bench_fsi", "--case", "standard", "--level", level,
            "--steps", str(steps), "--from", str(folder), "--scheme", "generalized-alpha",
            "--rho", f"{RHO_INF:g}", "--dt", f"{dt:g}", "--mesh-motion-radius", f"{radius:.6g}",
-           "--out", str(out)] + ([] if tol is None else ["--newton-tol", f"{tol:g}"])
+           "--out", str(out)] + ([] if tol is None else ["--newton-tol", f"{tol:g}"]) + (
+        [] if predictor is None else ["--predictor", predictor]) + ([] if not warmup else ["--warmup", str(warmup)])
+    for old in out.glob("bench_fsi_*.json"):  # one benchmark per folder: the one asked for now
+        old.unlink()
     subprocess.run(cmd, check=True, env=dict(os.environ, **BENCH_ENV))
     path = next(out.glob("bench_fsi_*.json"))
     res = json.loads(path.read_text())
@@ -118,18 +132,19 @@ def bench(folder: Path, radius: float, dt: float, h: float | None, steps: int,
     return res
 
 
-def setting_keys(radius: float, tol: float | None) -> list[str]:
+def setting_keys(radius: float, tol: float | None, predictor: str | None = None) -> list[str]:
     """The ``--set`` overrides that make a setting (none for the whole mesh at the scene's tolerance)."""
     return ([f"numerics.fsi.mesh_motion_radius={radius:.6g}"] if radius > 0 else []) + \
-        ([f"numerics.fsi.newton_tol={tol:g}"] if tol is not None else [])
+        ([f"numerics.fsi.newton_tol={tol:g}"] if tol is not None else []) + \
+        ([f'numerics.fsi.predictor="{predictor}"'] if predictor is not None else [])
 
 
 def _replay(folder: Path, radius: float, tol: float | None, d: float, dt: float, h: float | None,
-            replay_end: float, runs: Path) -> dict:
+            replay_end: float, runs: Path, predictor: str | None = None) -> dict:
     """The substrate replayed through the recording in ``folder`` (module docstring)."""
     from .stage4b_compare import analyse
 
-    sets = replay_sets("shipped", d, dt, folder, replay_end, h) + setting_keys(radius, tol)
+    sets = replay_sets("shipped", d, dt, folder, replay_end, h) + setting_keys(radius, tol, predictor)
     out, how = ensure_level(Path(runs) / f"replay-{folder.name}", SCENE, sets, replay_end, [])
     res = analyse(out, folder.name)
     print(f"{folder.name}: replay {how} {out}: dSh = {res['enh_mean']:+.3f} %, "
@@ -137,31 +152,32 @@ def _replay(folder: Path, radius: float, tol: float | None, d: float, dt: float,
     return {"how": how, **res}
 
 
-def _row(setting: tuple[float, float | None], d: float, dt: float, end: float, h: float | None,
+def _row(setting: tuple[float, float | None, str | None], d: float, dt: float, end: float, h: float | None,
          runs: Path, replay_end: float | None = None) -> dict:
-    radius, tol = setting
-    folder, how = ensure_level(_folder(runs, radius, h, tol), SCENE, radius_sets(radius, d, dt, end, h, tol),
-                               end, [])
+    radius, tol, predictor = setting
+    folder, how = ensure_level(_folder(runs, radius, h, tol, predictor), SCENE,
+                               radius_sets(radius, d, dt, end, h, tol, predictor), end, [])
     tip = analyse_level(folder, end)
-    sc = load_scene(SCENE, radius_sets(radius, d, dt, end, h, tol))
+    sc = load_scene(SCENE, radius_sets(radius, d, dt, end, h, tol, predictor))
     summary = json.loads((folder / "summary.json").read_text())["results"]
     print(f"R = {radius:g} m, tol {sc.numerics.newton_tol:g}: {how} {folder}: f = {tip['frequency']:.6g} Hz, "
           f"A = {1e6 * tip['amplitude']:.5g} µm, {tip['unknowns']} unknowns", flush=True)
     row = {"radius": radius, "radius_d": radius / d, "newton_tol": sc.numerics.newton_tol,
-           "tol_set": tol is not None, "how": how,
+           "tol_set": tol is not None, "predictor": predictor, "how": how,
            "newton_per_step": summary["newton_iterations_total"] / summary["time_steps"], **tip}
     if replay_end is not None:
-        row["replay"] = _replay(folder, radius, tol, d, dt, h, replay_end, runs)
+        row["replay"] = _replay(folder, radius, tol, d, dt, h, replay_end, runs, predictor)
     return row
 
 
 def run(radii: list, dt: float = DEFAULT_DT, end: float = 0.25, h: float | None = None,
         runs: Path = Path("runs/radius"), jobs: int = 2, bench_steps: int = 0,
-        replay_end: float | None = None) -> dict:
+        replay_end: float | None = None, bench_warmup: int = 0) -> dict:
     """The study (module docstring)."""
     if not radii:
         raise StudyError("--radii '' is not allowed: expected at least one radius")
-    radii = [r if isinstance(r, tuple) else (float(r), None) for r in radii]
+    radii = [tuple(r) + (None,) * (3 - len(r)) if isinstance(r, tuple) else (float(r), None, None)
+             for r in radii]
     if len(set(radii)) != len(radii):
         raise StudyError(f"--radii {radii} is not allowed: a radius is given twice")
     if not dt > 0:
@@ -172,6 +188,8 @@ def run(radii: list, dt: float = DEFAULT_DT, end: float = 0.25, h: float | None 
         raise StudyError(f"--jobs {jobs!r} is not allowed: expected at least 1")
     if replay_end is not None and not replay_end > dt:
         raise StudyError(f"--replay-end {replay_end!r} is not allowed: expected more than one step ({dt:g} s)")
+    if bench_warmup < 0:
+        raise StudyError(f"--bench-warmup {bench_warmup!r} is not allowed: expected a number of steps >= 0")
     if bench_steps < 0:
         raise StudyError(f"--bench-steps {bench_steps!r} is not allowed: expected a number of steps >= 0")
     if h is not None and not h >= 0:
@@ -181,20 +199,22 @@ def run(radii: list, dt: float = DEFAULT_DT, end: float = 0.25, h: float | None 
                          "quick mesh (default) and the scene's own (--fsi-h 0)")
     d = load_scene(SCENE).geometry.head_diameter
     try:
-        for r, tol in radii:  # every scene is valid before the first run starts
-            load_scene(SCENE, radius_sets(r, d, dt, end, h, tol))
+        for r, tol, predictor in radii:  # every scene is valid before the first run starts
+            load_scene(SCENE, radius_sets(r, d, dt, end, h, tol, predictor))
     except SceneError as exc:
         raise StudyError(str(exc)) from exc
     Path(runs).mkdir(parents=True, exist_ok=True)
     with ThreadPoolExecutor(max_workers=jobs) as pool:
-        rows = list(pool.map(lambda r: _row(r, d, dt, end, h, runs, replay_end), sorted(radii, key=lambda x: (x[0], x[1] or 0))))
+        rows = list(pool.map(lambda r: _row(r, d, dt, end, h, runs, replay_end), sorted(radii, key=lambda x: (x[0], x[1] or 0, x[2] or ""))))
     for r in rows:
         r["tip_window"] = _tip_window(Path(r["folder"]), end)
         if bench_steps:
             r["bench"] = bench(Path(r["folder"]), r["radius"], dt, h, bench_steps,
-                               r["newton_tol"] if r.get("tol_set") else None)
+                               r["newton_tol"] if r.get("tol_set") else None, r.get("predictor"),
+                               bench_warmup)
     return {"scene": SCENE, "head_diameter": d, "dt": dt, "end": end, "fsi_h": h,
             "scheme": "generalized-alpha", "rho_inf": RHO_INF, "bench_steps": bench_steps,
+            "bench_warmup": bench_warmup, "jobs": jobs,
             "replay_end": replay_end, "rows": rows}
 
 
@@ -212,16 +232,29 @@ def _mesh(res: dict) -> str:
 
 
 def _reference(rows: list[dict]) -> dict | None:
-    return next((r for r in rows if r["radius"] == 0 and not r.get("tol_set")), None)
+    """The whole mesh at the scene's tolerance and guess; without it, the first row (_order)."""
+    plain = [r for r in rows if r["radius"] == 0 and not r.get("tol_set") and not r.get("predictor")]
+    return plain[0] if plain else (_order(rows)[0] if len(rows) > 1 else None)
+
+
+def _reference_text(ref: dict | None) -> str:
+    if ref is None:
+        return ""
+    if ref["radius"] == 0 and not ref.get("tol_set") and not ref.get("predictor"):
+        return "Δ: difference from the whole mesh moving, R = 0, at the scene's Newton tolerance; "
+    return f"Δ: difference from the first row ({_label(ref)}); "
 
 
 def _name(r: dict) -> str:
-    return "whole mesh" if r["radius"] == 0 else f"{1e3 * r['radius']:g}"
+    return ("whole mesh" if r["radius"] == 0 else f"{1e3 * r['radius']:g}") + (
+        f" + {r['predictor']} guess" if r.get("predictor") else "")
 
 
 def _order(rows: list[dict]) -> list[dict]:
-    """Whole mesh first, then radii from the largest; at one radius the tolerances from the loosest."""
-    return sorted(rows, key=lambda r: (r["radius"] != 0, -r["radius"], -r.get("newton_tol", 1e-6)))
+    """Whole mesh first, then radii from the largest; at one radius the tolerances from the
+    loosest; the polynomial guess before the cycle guess."""
+    return sorted(rows, key=lambda r: (r["radius"] != 0, -r["radius"], -r.get("newton_tol", 1e-6),
+                                       r.get("predictor") or ""))
 
 
 def markdown(res: dict, command: str) -> str:
@@ -230,9 +263,12 @@ def markdown(res: dict, command: str) -> str:
     lines = [f"<!-- generated by {command} -->", "",
              f"**The mesh held fixed beyond R of the tail** (standard scene, {_mesh(res)}, "
              f"generalized-α ρ∞ = {res['rho_inf']:g}, Δt = {1e3 * res['dt']:g} ms, kicked static start, the "
-             f"tip over the last period before {res['end']:g} s; Δ: difference from the whole mesh moving, "
-             "R = 0, at the scene's Newton tolerance; Newton tol: the relative step at which each time "
-             "step's Newton iteration stops; s/step: the run's, with two runs sharing the machine's two cores)", "",
+             f"tip over the last period before {res['end']:g} s; {_reference_text(ref)}Newton tol: the relative step at which each time "
+             "step's Newton iteration stops; "
+             + ("cycle guess: each Newton solve starts from the step one period earlier "
+                "(`numerics.fsi.predictor`); " if any(r.get("predictor") for r in rows) else "")
+             + "s/step: the run's"
+             + (", with two runs sharing the machine's two cores" if res.get("jobs", 2) > 1 else "") + ")", "",
              "| R [mm] | R / d | Newton tol | unknowns | f [Hz] | A [µm] | Δf | ΔA | min det F (mesh) "
              "| Newton its | s/step |",
              "|---|---|---|---|---|---|---|---|---|---|---|"]
@@ -246,8 +282,10 @@ def markdown(res: dict, command: str) -> str:
     benched = [r for r in rows if r.get("bench")]
     if benched:
         b0 = benched[0]["bench"]
+        warm = res.get("bench_warmup") or 0
         lines += ["", f"**A step in the limit cycle** ({b0['steps']} steps from each run's checkpoint at "
-                  f"t = {res['end']:g} s, one benchmark at a time, Pardiso on two threads, "
+                  f"t = {res['end']:g} s" + (f", timed after {warm} untimed steps" if warm else "")
+                  + ", one benchmark at a time, Pardiso on two threads, "
                   "`OPENBLAS_NUM_THREADS=1 KMP_BLOCKTIME=0`; seconds per step)", "",
                   "| R [mm] | Newton tol | unknowns | Newton its | factorisations | s/step | factorising "
                   "| back-solves | assembly | min per sim. s |",
@@ -286,7 +324,8 @@ def _num(v, fmt: str) -> str:
 
 def _label(r: dict) -> str:
     name = "whole mesh" if r["radius"] == 0 else f"R = {1e3 * r['radius']:g} mm"
-    return name + (f", tol {r['newton_tol']:g}" if r.get("tol_set") else "")
+    return name + (f", tol {r['newton_tol']:g}" if r.get("tol_set") else "") + (
+        f", {r['predictor']} guess" if r.get("predictor") else "")
 
 
 def figure(res: dict, path: Path) -> Path:
@@ -353,6 +392,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--jobs", type=int, default=2, help="runs at a time (each single-threaded)")
     ap.add_argument("--bench-steps", type=int, default=0,
                     help="time this many steps from each run's checkpoint (0: no benchmark)")
+    ap.add_argument("--bench-warmup", type=int, default=0,
+                    help="untimed steps before each benchmark's timed ones (a cycle guess needs 2-3 periods)")
     ap.add_argument("--replay-end", type=float, default=None,
                     help="also replay the substrate through each recording to this time [s] (default: no replay)")
     ap.add_argument("--runs", type=Path, default=Path("runs/radius"))
@@ -366,7 +407,8 @@ def main(argv: list[str] | None = None) -> int:
             return 0
         d = load_scene(SCENE).geometry.head_diameter
         radii = [parse_setting(x, d) for x in a.radii.split(",") if x.strip()]
-        res = run(radii, a.dt, a.end, a.fsi_h, a.runs, a.jobs, a.bench_steps, a.replay_end)
+        res = run(radii, a.dt, a.end, a.fsi_h, a.runs, a.jobs, a.bench_steps, a.replay_end,
+                  a.bench_warmup)
     except StudyError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
