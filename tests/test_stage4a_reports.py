@@ -107,3 +107,24 @@ def test_same_run_ignores_the_transport_numerics_of_a_transport_off_run():
     d = load_scene("standard", ref.level_sets("mesh", 6e-5, 4e-5, 2e-4, 0.05)).to_dict()
     e = load_scene("standard", sets + ["materials.biofilm.youngs_modulus=1000"]).to_dict()
     assert not ref.same_run(a, c) and not ref.same_run(a, d) and not ref.same_run(a, e)
+
+
+def test_ensure_level_resumes_only_a_checkpoint_of_its_own_time_step(tmp_path, monkeypatch):
+    """A level's folder holds one Δt. The checkpoint's fingerprint leaves the time step out (a
+    resume may change it), so ensure_level checks it itself: a checkpoint stepped with 1e-4 s is
+    not resumed by a level at 2e-4 s (the run starts afresh); one stepped with 2e-4 s is."""
+    from streamer.fsi_model import scene_fingerprint
+    from streamer.scene import load_scene
+    from streamer.solvers.stepping import State
+
+    sets = ["numerics.time.dt=2e-4", "numerics.time.end=0.01"]
+    fingerprint = scene_fingerprint(load_scene("standard", sets))
+    calls = []
+    monkeypatch.setattr(ref.subprocess, "run", lambda cmd, **kw: calls.append(cmd))
+    for dt, resumed in ((1e-4, False), (2e-4, True)):
+        folder = tmp_path / f"dt{dt:g}"
+        folder.mkdir()
+        arrays = State(5e-3, np.zeros(3), dt, 50).to_arrays()
+        np.savez(folder / "checkpoint.npz", fingerprint=np.array(fingerprint), **arrays)
+        ref.ensure_level(folder, "standard", sets, 0.01, [])
+        assert ("--resume" in calls[-1]) is resumed, (dt, calls[-1])

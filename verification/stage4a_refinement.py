@@ -103,7 +103,8 @@ def matches(folder: Path, scene: str, sets: list[str], end: float) -> bool:
 
 
 def ensure_level(folder: Path, scene: str, sets: list[str], end: float, reuse: list[Path]) -> tuple[Path, str]:
-    """The folder of one level: a matching ``reuse`` folder, else ``folder`` (run, or resumed)."""
+    """The folder of one level: a matching ``reuse`` folder, else ``folder`` (run, or resumed
+    from its checkpoint when that is of this scene and was stepped with this Δt)."""
     for f in reuse:
         if matches(f, scene, sets, end):
             return Path(f), "reused"
@@ -113,9 +114,14 @@ def ensure_level(folder: Path, scene: str, sets: list[str], end: float, reuse: l
     from streamer.observers import load_checkpoint
 
     cmd = [sys.executable, "-m", "streamer.cli", "run", scene, "--quiet", "--out", str(folder)]
-    if (folder / "checkpoint.npz").exists() and \
-            load_checkpoint(folder)[1] == scene_fingerprint(load_scene(scene, sets)):
-        cmd += ["--resume", str(folder)]  # otherwise (another scene, older code) run it afresh
+    if (folder / "checkpoint.npz").exists():
+        sc = load_scene(scene, sets)
+        saved, fingerprint, _ = load_checkpoint(folder)
+        # the fingerprint leaves out the time step (a resume may change it), but a level's folder
+        # holds one Δt: a checkpoint stepped with another is run afresh, as one of another scene
+        # or of older code is
+        if fingerprint == scene_fingerprint(sc) and abs(saved.dt - sc.numerics.dt) <= 1e-9 * sc.numerics.dt:
+            cmd += ["--resume", str(folder)]
     for s in sets:
         cmd += ["--set", s]
     env = dict(os.environ, OMP_NUM_THREADS="1", MKL_NUM_THREADS="1", OPENBLAS_NUM_THREADS="1")
