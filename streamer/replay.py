@@ -10,7 +10,8 @@ Recording (:class:`CycleRecorder`, an observer of any unsteady FSI / rigid-flow 
 ``numerics.replay.record_window`` > 0): it keeps the FSI states of the last ``record_window``
 seconds; at the end it finds the period T from the tip's transverse velocity, resamples the last
 period on n = round(T/Δt) equal phases (linear interpolation in time between the recorded
-steps), measures how periodic the motion is — the largest difference between the state at t and
+steps; Δt the run's step, so a window in which steps were retried at a fraction of it is
+resampled the same way), measures how periodic the motion is — the largest difference between the state at t and
 at t − T over the period, relative to the largest value, for the displacement and the velocity —
 and writes ``cycle.npz`` with a fingerprint of what defines the motion (geometry, flow, tail,
 materials, FSI mesh and numerics, Δt).
@@ -222,9 +223,9 @@ def make_cycle(t: np.ndarray, X: np.ndarray, model, definition: dict) -> Cycle:
     dts = np.diff(t)
     if len(dts) > 1 and dts[-1] < dts[-2] * (1 - 1e-9):  # the run's last step, cut to its end time
         t, X, dts = t[:-1], X[:-1], dts[:-1]
-    if np.ptp(dts) > 1e-9 * dts.max():
-        raise ValueError("the recorded window has variable time steps (retried steps); the cycle "
-                         "is resampled only from constant-Δt records")
+    # the run's step: a retried step is a fraction of it, and the steps grow back to it; the
+    # phases are interpolated in time, so a window with retried steps is resampled like any other
+    dt_run = float(dts.max())
     pr = model.problem
     signal = X[:, pr.index(1, np.array([model.tip_dof]))[0]]  # tip transverse velocity
     st = periodic_stats(t, signal)
@@ -234,7 +235,7 @@ def make_cycle(t: np.ndarray, X: np.ndarray, model, definition: dict) -> Cycle:
     if t[-1] - t[0] < 2 * T:
         raise ValueError(f"the recorded window ({t[-1] - t[0]:.4g} s) is shorter than two periods "
                          f"(T = {T:.4g} s); expected a longer numerics.replay.record_window")
-    n = max(4, int(round(T / dts[0])))
+    n = max(4, int(round(T / dt_run)))
     phase_t = t[-1] - T + T * np.arange(n) / n
 
     def at(times):
@@ -261,7 +262,7 @@ def make_cycle(t: np.ndarray, X: np.ndarray, model, definition: dict) -> Cycle:
     w = 0.5 * (1.0 + np.cos(np.pi * s))
     if "u" in s_jump:
         # displacement and velocity closed together (module docstring)
-        h = dts[0]
+        h = dt_run
 
         def mesh_rate(t1):  # BDF2 ∂u/∂t at t1 from the recorded (interpolated) states
             y = at(np.array([t1, t1 - h, t1 - 2 * h]))
@@ -278,7 +279,7 @@ def make_cycle(t: np.ndarray, X: np.ndarray, model, definition: dict) -> Cycle:
         states = states + c_u + c_v + w * rest
     else:  # a fixed mesh: the velocity (and pressure) blended smoothly
         states = states + w * jump[None, :]
-    return Cycle(states, T, float(phase_t[0]), defect, definition, _fingerprint(definition), float(dts[0]))
+    return Cycle(states, T, float(phase_t[0]), defect, definition, _fingerprint(definition), dt_run)
 
 
 @dataclass

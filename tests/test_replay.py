@@ -145,10 +145,25 @@ def test_a_last_step_cut_to_the_end_time_is_left_out_of_the_cycle():
     X = np.column_stack([np.sin(2 * np.pi * f * t), np.cos(2 * np.pi * f * t)])
     cyc = make_cycle(t, X, _TipOnly(), {})
     assert cyc.period == pytest.approx(1 / f, rel=1e-3) and cyc.phases == 50
-    with pytest.raises(ValueError, match="variable time steps"):  # a retried step inside is refused
-        t2 = t[:-1].copy()
-        t2[100:] += 0.5 * dt
-        make_cycle(np.insert(t2, 100, t2[99] + 0.5 * dt)[:-1], X[:-1], _TipOnly(), {})
+
+
+def test_a_window_with_retried_steps_is_recorded():
+    """A stretch of the window stepped at Δt/2 (a retried step and its growth back) before the
+    last period: the recording is made (once it was refused), with the run's step and phases,
+    and it is the uniform record's to round-off — the phases are interpolated in time from the
+    states around them, and those are the same."""
+    from streamer.replay import make_cycle
+
+    dt, f = 1e-4, 200.0
+    w = 2 * np.pi * f
+    signal = lambda t: np.column_stack([np.sin(w * t + 0.3), np.cos(w * t + 0.3)])  # noqa: E731
+    t = dt * np.arange(251.0)
+    t_var = np.concatenate([t[:101], t[100] + 0.5 * dt * np.arange(1, 21), t[111:]])  # dt/2 in [t100, t110]
+    assert set(np.round(np.diff(t_var) / dt, 9)) == {0.5, 1.0}  # the window has two step sizes
+    uniform, varied = make_cycle(t, signal(t), _TipOnly(), {}), make_cycle(t_var, signal(t_var), _TipOnly(), {})
+    assert varied.phases == uniform.phases == 50 and varied.recorded_dt == pytest.approx(dt)
+    assert varied.period == pytest.approx(uniform.period, rel=1e-12)
+    np.testing.assert_allclose(varied.states, uniform.states, rtol=0, atol=1e-12)
 
 
 def test_a_growing_motion_is_closed_into_a_period_without_a_seam():
