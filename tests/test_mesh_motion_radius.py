@@ -44,7 +44,9 @@ def test_a_setting_may_ask_for_the_cycle_guess():
     assert mmr._folder(mmr.Path("r"), 5e-4, 0, 1e-5, "cycle").name == "h20-R0.5mm-tol1e-05-cycle"
     rows = [{"radius": 5e-4, "newton_tol": 1e-5, "tol_set": True, "predictor": p} for p in ("cycle", None)]
     assert [r["predictor"] for r in mmr._order(rows)] == [None, "cycle"]
-    assert mmr._reference(rows)["predictor"] is None  # no whole-mesh row: the first row
+    assert mmr._reference(rows)["predictor"] is None  # no whole-mesh row: the polynomial guess
+    loose = {"radius": 5e-4, "newton_tol": 1e-4, "tol_set": True, "predictor": "cycle"}
+    assert mmr._reference(rows + [loose])["newton_tol"] == 1e-5 and mmr._order(rows + [loose])[0] is loose
 
 
 def test_the_whole_mesh_run_is_the_tail_study_s_shipped_run_and_a_radius_adds_one_key():

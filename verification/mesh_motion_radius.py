@@ -232,9 +232,15 @@ def _mesh(res: dict) -> str:
 
 
 def _reference(rows: list[dict]) -> dict | None:
-    """The whole mesh at the scene's tolerance and guess; without it, the first row (_order)."""
+    """The whole mesh at the scene's tolerance and guess; without it, the most accurate solve
+    of the polynomial guess (the tightest tolerance, the largest radius); else the first row."""
     plain = [r for r in rows if r["radius"] == 0 and not r.get("tol_set") and not r.get("predictor")]
-    return plain[0] if plain else (_order(rows)[0] if len(rows) > 1 else None)
+    if plain:
+        return plain[0]
+    if len(rows) < 2:
+        return None
+    polynomial = [r for r in rows if not r.get("predictor")]
+    return min(polynomial, key=lambda r: (r.get("newton_tol", 1e-6), -r["radius"])) if polynomial else _order(rows)[0]
 
 
 def _reference_text(ref: dict | None) -> str:
@@ -242,7 +248,7 @@ def _reference_text(ref: dict | None) -> str:
         return ""
     if ref["radius"] == 0 and not ref.get("tol_set") and not ref.get("predictor"):
         return "Δ: difference from the whole mesh moving, R = 0, at the scene's Newton tolerance; "
-    return f"Δ: difference from the first row ({_label(ref)}); "
+    return f"Δ: difference from {_label(ref)}; "
 
 
 def _name(r: dict) -> str:
