@@ -184,9 +184,11 @@ class CyclePredictor:
         x_guess = x_n + X(t_n + Δt − T) − X(t_n − T),
 
     with X the cubic Lagrange interpolant of the stored states (a period need not be a whole
-    number of steps). Its error is the cycle's change over a period plus an O(Δt⁴ ẍ'') term,
-    where :func:`predict`'s quadratic misses by O(Δt³) in the rate of the motion; with ~25 steps
-    per period that is a start tens of times closer and fewer Newton iterations per step.
+    number of steps). Its error is the cycle's change over a period plus the interpolation's:
+    O(Δt⁵) with equal steps (the errors at the two ends of the step, at the same offset from the
+    stored steps, cancel to that order), O(Δt⁴) at worst, where :func:`predict`'s quadratic
+    misses by O(Δt³); with ~25 steps per period that is a start tens of times closer and fewer
+    Newton iterations per step (``tests/test_cycle_predictor.py``).
 
     T is measured from the upward crossings of ``signal(x)`` (a scalar of the state, e.g. the
     tail tip's transverse displacement) through the middle of its range over the stored states,
