@@ -2,18 +2,27 @@
 
 The CLI holds no numerics: it parses, validates (before anything is written), calls the library
 and reports. Exit codes: 0 success, 2 bad input (scene or arguments), 1 a numerical failure.
+
+Threads: unless they are set, the command sets ``OPENBLAS_NUM_THREADS=1`` and ``KMP_BLOCKTIME=0``
+before numpy and MKL load. On two cores OpenBLAS's threads and Intel OpenMP's (Pardiso's) otherwise
+spin against each other: the same FSI step ran 1.3 times slower without them (the time scheme page).
 """
 
 from __future__ import annotations
 
-import argparse
-import json
-import logging
-import sys
-import time
-from pathlib import Path
+import os
 
-from .scene import SceneError, load_scene, shipped_scenes
+for _name, _value in (("OPENBLAS_NUM_THREADS", "1"), ("KMP_BLOCKTIME", "0")):
+    os.environ.setdefault(_name, _value)  # read when the libraries load: before the imports below
+
+import argparse  # noqa: E402
+import json  # noqa: E402
+import logging  # noqa: E402
+import sys  # noqa: E402
+import time  # noqa: E402
+from pathlib import Path  # noqa: E402
+
+from .scene import SceneError, load_scene, shipped_scenes  # noqa: E402
 
 STAGES = ("1", "2", "3", "turek-hron", "4b")
 

@@ -117,3 +117,19 @@ def test_vtu_of_a_curved_p2_mesh_has_only_corner_vertices(tmp_path):
     tri = m.cells_dict["triangle"]
     assert tri.max() == len(m.points) - 1  # every point is a triangle corner
     assert len(m.point_data["concentration"]) == len(m.points)
+
+
+def test_the_command_sets_the_thread_settings_unless_they_are_set():
+    """``streamer`` sets OPENBLAS_NUM_THREADS=1 and KMP_BLOCKTIME=0 before numpy and MKL load (the
+    two thread pools otherwise spin against each other on two cores); a value the user set wins."""
+    import os
+    import subprocess
+    import sys
+
+    probe = "import streamer.cli, os; print(os.environ['OPENBLAS_NUM_THREADS'], os.environ['KMP_BLOCKTIME'])"
+    env = {k: v for k, v in os.environ.items() if k not in ("OPENBLAS_NUM_THREADS", "KMP_BLOCKTIME")}
+    out = subprocess.run([sys.executable, "-c", probe], env=env, capture_output=True, text=True, check=True)
+    assert out.stdout.split() == ["1", "0"]
+    out = subprocess.run([sys.executable, "-c", probe], env=env | {"OPENBLAS_NUM_THREADS": "2"},
+                         capture_output=True, text=True, check=True)
+    assert out.stdout.split() == ["2", "0"]
