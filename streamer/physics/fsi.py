@@ -487,16 +487,16 @@ class FSIProblem:
                 areas = g.dx.sum(axis=1)
                 alpha = (areas.min() / areas) ** chi
             self._H_common["fluid"] = {"rho": fluid.rho, "mu": fluid.mu, "alpha": alpha[:, None]}
-            if far2 is not None and far2[g.dofs2].all(axis=0).any():
-                # elements whose every node is held fixed: the fluid on a fixed mesh there (F = I,
-                # no mesh velocity, no mesh-motion rows), the same residual and Jacobian at the
-                # free dofs as the ALE form with u = 0, at a third of the pointwise work
-                fixed_el = far2[g.dofs2].all(axis=0)
+            # elements whose every node is held fixed: the fluid on a fixed mesh there (F = I,
+            # no mesh velocity, no mesh-motion rows), the same residual and Jacobian at the free
+            # dofs as the ALE form with u = 0, at a third of the pointwise work
+            fixed_el = far2[g.dofs2].all(axis=0) if far2 is not None else np.zeros(0, bool)
+            if fixed_el.any():
                 gf = _subgroup(g, fixed_el, "fluid-fixed")
                 gf.coefficients = _fixed_mesh_fluid_coefficients
                 gf.derivatives = _fixed_mesh_fluid_derivatives
                 gf.inputs = [(0, 0), (0, 1), (0, 2), (1, 0), (1, 1), (1, 2), (4, 0)]
-                gf.active_fields = (0, 1, 4)
+                gf.active_fields = _FIXED_MESH
                 self._H_common["fluid-fixed"] = {"rho": fluid.rho, "mu": fluid.mu}
                 g = _subgroup(g, ~fixed_el, "fluid")
                 self._H_common["fluid"]["alpha"] = alpha[~fixed_el, None]

@@ -171,6 +171,12 @@ def predict(state: State, dt: float) -> np.ndarray:
     return state.x + dt * xdot + (dt * dt) * curvature
 
 
+def _lagrange_weights(nodes, s: float) -> list[float]:
+    """The weights of the Lagrange interpolant through ``nodes`` at ``s``."""
+    return [float(np.prod([(s - tk) / (tj - tk) for k, tk in enumerate(nodes) if k != j]))
+            for j, tj in enumerate(nodes)]
+
+
 def _relative_max(a: np.ndarray, ref: np.ndarray) -> float:
     return float(np.max(np.abs(a - ref)) / max(float(np.max(np.abs(ref))), 1e-300))
 
@@ -199,7 +205,8 @@ class CyclePredictor:
     was closer last time, so a transient, a retry with a smaller Δt or a motion that is not
     periodic costs nothing beyond the polynomial guess. Stores at most ``max_states`` states
     (the memory: max_states × the unknowns × 8 bytes), kept to 1.5 periods once T is known.
-    The history is not checkpointed: a resumed run predicts polynomially for its first period.
+    The history is not checkpointed: a resumed run predicts polynomially for its first two
+    periods (a period is trusted after three crossings).
     """
 
     def __init__(self, signal, *, max_states: int = 200, period_tol: float = 0.02):
@@ -245,9 +252,7 @@ class CyclePredictor:
         lo = min(i - 1, v.size - 4)  # centred, or one back at the newest sample
         hi = lo + 4
         if lo >= 0 and np.all(np.diff(v[lo:hi]) > 0):
-            vn, tn = v[lo:hi], t[lo:hi]
-            return float(sum(tn[j] * np.prod([(level - vn[k]) / (vn[j] - vn[k]) for k in range(4) if k != j])
-                             for j in range(4)))
+            return float(np.dot(_lagrange_weights(v[lo:hi], level), t[lo:hi]))  # t as a function of v
         return float(t[i] + (level - v[i]) / (v[i + 1] - v[i]) * (t[i + 1] - t[i]))
 
     def _interpolate(self, s: float) -> np.ndarray | None:
@@ -256,10 +261,8 @@ class CyclePredictor:
             return None
         i = int(np.searchsorted(t, s, side="right")) - 1
         lo = min(max(i - 1, 0), len(t) - 4)
-        nodes = t[lo:lo + 4]
         out = np.zeros_like(self.states[lo])
-        for j, tj in enumerate(nodes):
-            w = np.prod([(s - tk) / (tj - tk) for k, tk in enumerate(nodes) if k != j])
+        for j, w in enumerate(_lagrange_weights(t[lo:lo + 4], s)):
             out += w * self.states[lo + j]
         return out
 
