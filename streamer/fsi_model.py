@@ -26,8 +26,8 @@ from typing import Any, Sequence
 
 import numpy as np
 
-from .physics.fsi import FluidModel, FSIProblem, InletProfile, SolidModel
-from .scene import Scene
+from .physics.fsi import FluidModel, FSIProblem, InletProfile, PrescribedMotion, SolidModel
+from .scene import Scene, SceneError
 from .signals import onset_time, periodic_stats
 from .solvers.newton import NewtonSolver
 from .solvers.stepping import CyclePredictor, State, StepFailure, time_steps
@@ -149,6 +149,8 @@ class FSIModel:
         t0 = time.perf_counter()
         n = self.scene.numerics
         self.static_x = None
+        if self.problem.prescribed is not None:
+            return self._prescribed_start(t0)
         if self.scene.physics.flow == "unsteady" and n.fsi_start == "steady":
             x = self.steady_rigid_flow()
             self.static_x = x.copy()  # the static state itself, before the seed
@@ -158,6 +160,21 @@ class FSIModel:
             x = self.problem.apply_dirichlet(np.zeros(self.problem.ndofs), 0.0)
         self.timings["initial_s"] = time.perf_counter() - t0
         return State(0.0, x, n.dt)
+
+    def _prescribed_start(self, t0: float) -> State:
+        """A prescribed tail starts in the recorded cycle's phase 0, its displacement (and the
+        mesh's) and its velocity times the scale, the liquid as recorded (it adapts within a few
+        periods), with the interpolated time derivative (generalized-α) and the state one step
+        earlier (BDF2), so that no first-order start offsets the tail's mean position;
+        ``static_x`` is the steady rigid flow, the transport's static start."""
+        pr, dt = self.problem, self.scene.numerics.dt
+        self.static_x = self.steady_rigid_flow()
+        u_block = slice(2 * pr.N2, 4 * pr.N2)
+        x, xdot = pr.prescribed.state(0.0, u_block)
+        x_prev, _ = pr.prescribed.state(-dt, u_block)
+        x, x_prev = pr.apply_dirichlet(x, 0.0), pr.apply_dirichlet(x_prev, -dt)
+        self.timings["initial_s"] = time.perf_counter() - t0
+        return State(0.0, x, dt, 0, (-dt, x_prev), hist={"c0": 0.0, "xh": xdot})
 
     def kick_field(self, v: float) -> np.ndarray:
         """The seed of the wake instability: a transverse velocity ``v`` [m/s] in the elastic tail
@@ -274,8 +291,6 @@ class FSIModel:
             series = [self.sample(state)]
         else:
             if resume is not None and resume.x.size != self.problem.ndofs:
-                from .scene import SceneError
-
                 raise SceneError(f"--resume: the checkpoint holds {resume.x.size} unknowns but this "
                                  f"scene's mesh has {self.problem.ndofs}: the mesh changed (another "
                                  "streamer version?); expected a checkpoint of the same mesh")
@@ -332,10 +347,42 @@ def fsi_problem_of(scene: Scene, mesh) -> FSIProblem:
     solid = (SolidModel(m.biofilm_density, m.youngs_modulus, m.poisson_ratio, law=m.biofilm_law,
                         gravity=tuple(m.gravity)) if p.structure == "elastic" else None)
     inlet = InletProfile(b.inlet_profile, b.inlet_velocity, b.inlet_ramp)
-    return FSIProblem(mesh, fluid, solid, inlet, walls=b.walls, outlet=b.outlet, mesh_stiffening=n.mesh_stiffening,
-                      stiffening_by=n.mesh_stiffening_by, stiffening_length=n.interface_size,
-                      mesh_motion_radius=n.mesh_motion_radius or None,
-                      min_det=n.min_det)
+    cycle = prescribed_cycle(scene)
+    prescribed = None if cycle is None else PrescribedMotion(cycle.states, cycle.period, p.tail_motion_scale)
+    try:
+        return FSIProblem(mesh, fluid, solid, inlet, walls=b.walls, outlet=b.outlet,
+                          mesh_stiffening=n.mesh_stiffening, stiffening_by=n.mesh_stiffening_by,
+                          stiffening_length=n.interface_size, mesh_motion_radius=n.mesh_motion_radius or None,
+                          min_det=n.min_det, prescribed=prescribed)
+    except ValueError as exc:
+        if prescribed is None:
+            raise
+        raise SceneError(f"physics.tail_motion_source = {p.tail_motion_source!r}: {exc}") from exc
+
+
+def prescribed_cycle(scene: Scene):
+    """The recorded cycle (:class:`streamer.replay.Cycle`) whose velocity a scene with
+    ``physics.tail_motion = "prescribed"`` imposes on its tail (None for an FSI tail). A recording of
+    another geometry or FSI mesh is refused, naming the keys that differ; its materials, flow and
+    time step may differ (the motion is imposed, not computed)."""
+    p = scene.physics
+    if p.tail_motion != "prescribed":
+        return None
+    from .replay import _differences, load_cycle, motion_definition
+
+    try:
+        cycle = load_cycle(p.tail_motion_source)
+    except SceneError as exc:
+        raise SceneError(str(exc).replace("numerics.replay.source", "physics.tail_motion_source")) from exc
+    here = motion_definition(scene)
+    diff = [x for k in ("geometry", "mesh") for x in _differences(
+        (cycle.definition if k == "geometry" else cycle.definition.get("numerics", {})).get(k),
+        (here if k == "geometry" else here["numerics"]).get(k), f"{k}.")]
+    if diff:
+        raise SceneError(f"physics.tail_motion_source = {p.tail_motion_source!r}: the recording was made "
+                         f"with another geometry or FSI mesh: {'; '.join(diff[:4])}"
+                         f"{' ...' if len(diff) > 4 else ''}; expected a recording of this streamer")
+    return cycle
 
 
 def build_fsi_model(scene: Scene) -> FSIModel:
@@ -350,7 +397,9 @@ def build_fsi_model(scene: Scene) -> FSIModel:
     comps = [f"mesh:channel:{scene.geometry.tail_shape}"]
     if pr.fluid is not None:
         comps.append(f"flow:{p.flow}:navier-stokes" + (":ale" if pr.moving else ""))
-    if pr.moving:
+    if pr.prescribed is not None:
+        comps.append("solid:prescribed-motion")
+    elif pr.moving:
         comps.append(f"solid:{scene.materials.biofilm_law}:"
                      + ("static" if p.flow == "steady" or p.dynamics == "steady" else "dynamic"))
         if pr.fluid is not None:

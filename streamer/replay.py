@@ -69,6 +69,11 @@ CYCLE_FILE = "cycle.npz"
 REPORT_FILE = "cycle.json"
 
 
+#: the keys of a prescribed tail motion (part of a recording's definition only when prescribed,
+#: so that recordings made before they existed keep their fingerprints)
+_PRESCRIBED = ("tail_motion", "tail_motion_source", "tail_motion_scale")
+
+
 def motion_definition(scene: Scene) -> dict:
     """What defines the FSI motion of a scene (and so whether a recording fits it): geometry,
     flow / structure switches, boundaries, fluid and biofilm materials, the FSI mesh and
@@ -86,7 +91,8 @@ def motion_definition(scene: Scene) -> dict:
         time_keys["rho_inf"] = n["time"]["rho_inf"]
     return {
         "geometry": d["geometry"],
-        "physics": {k: d["physics"][k] for k in ("flow", "structure")},
+        "physics": {k: d["physics"][k] for k in ("flow", "structure")
+                    + (_PRESCRIBED if d["physics"].get("tail_motion") == "prescribed" else ())},
         "boundaries": {k: v for k, v in d["boundaries"].items() if k != "surface"},
         "materials": {k: d["materials"][k] for k in ("fluid", "biofilm") if k in d["materials"]},
         "numerics": {"mesh": n["mesh"], "fsi": fsi, "linear_solver": n["linear_solver"],

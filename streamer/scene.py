@@ -99,6 +99,18 @@ SCHEMA: dict[str, Any] = {
         "dynamics": Key("str", "transient", choices=("transient", "steady"),
                         doc="elastic tail without flow (flow = 'none'): elastodynamics in time, "
                         "or the static equilibrium"),
+        "tail_motion": Key("str", "fsi", choices=("fsi", "prescribed"),
+                           doc="elastic tail in unsteady flow: 'fsi' moves it by the flow's forces "
+                           "(elastodynamics); 'prescribed' imposes tail_motion_scale times the "
+                           "velocity of a recorded limit cycle (tail_motion_source), the flow "
+                           "answering it: a kinematic control, no elastodynamics"),
+        "tail_motion_source": Key("str", "", doc="tail_motion = 'prescribed': the folder of an "
+                                  "FSI run of this geometry and FSI mesh whose cycle.npz gives the "
+                                  "tail's velocity (numerics.replay.record_window > 0)"),
+        "tail_motion_scale": Key("float", 1.0, minimum=0.0, exclusive=False, unit="-",
+                                 doc="tail_motion = 'prescribed': the recorded velocity and "
+                                 "displacement times this factor (1: the recorded motion; 0: the "
+                                 "tail held straight, at rest)"),
     },
     "boundaries": {
         "inlet": {
@@ -262,7 +274,10 @@ class Geometry:
 KEYS_ADDED_LATER = {("boundaries", "outlet"): "traction-free",
                     ("numerics", "time", "rho_inf"): 0.5,
                     ("numerics", "fsi", "mesh_motion_radius"): 0.0,
-                    ("numerics", "fsi", "predictor"): "polynomial"}
+                    ("numerics", "fsi", "predictor"): "polynomial",
+                    ("physics", "tail_motion"): "fsi",
+                    ("physics", "tail_motion_source"): "",
+                    ("physics", "tail_motion_scale"): 1.0}
 
 
 def with_later_keys(record: dict) -> dict:
@@ -287,6 +302,9 @@ class Physics:
     transport: str
     reaction: str
     dynamics: str = "transient"
+    tail_motion: str = "fsi"
+    tail_motion_source: str = ""
+    tail_motion_scale: float = 1.0
 
 
 @dataclass(frozen=True)
@@ -521,6 +539,21 @@ def _cross_checks(d: dict) -> None:
             raise SceneError(f"{sec}.{key} = {value!r} is not available: {why}")
     kind = g["kind"]
     moving = kind == "channel" and (p["flow"] == "unsteady" or p["structure"] == "elastic")
+    if p["tail_motion"] == "prescribed":
+        if not (p["flow"] == "unsteady" and p["structure"] == "elastic"):
+            raise SceneError("physics.tail_motion = 'prescribed' is not allowed with flow = "
+                             f"{p['flow']!r} and structure = {p['structure']!r}: it moves an elastic "
+                             "tail in an unsteady flow; expected flow = 'unsteady' and "
+                             "structure = 'elastic'")
+        if not p["tail_motion_source"]:
+            raise SceneError("physics.tail_motion_source = '' is not allowed with tail_motion = "
+                             "'prescribed': expected the folder of an FSI run recorded with "
+                             "numerics.replay.record_window > 0")
+    else:
+        for k, default in (("tail_motion_source", ""), ("tail_motion_scale", 1.0)):
+            if p[k] != default:
+                raise SceneError(f"physics.{k} = {p[k]!r} is not allowed with tail_motion = "
+                                 f"{p['tail_motion']!r}: it is read only with tail_motion = 'prescribed'")
     if n["time"]["scheme"] == "generalized-alpha" and not moving:
         raise SceneError("numerics.time.scheme = 'generalized-alpha' is not allowed for this scene: "
                          "it steps the FSI and unsteady-flow problems (a channel scene with "

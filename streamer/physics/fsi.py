@@ -122,6 +122,62 @@ class SolidModel:
         return cls(rho, 2.0 * shear_modulus * (1.0 + poisson_ratio), poisson_ratio, **kw)
 
 
+class PrescribedMotion:
+    """The elastic solid's velocity prescribed from a recorded period, instead of elastodynamics.
+
+    v(X, t) = ``scale`` · V(X, t), V the trigonometric interpolant of the velocities in
+    ``states`` (n equal phases of one ``period`` [s], phase 0 at t = 0; the problem's own block
+    layout). The solid's kinematic equation ∂u/∂t = v stays, so its displacement — and the
+    fluid's mesh velocity on the interface — follow the prescribed velocity in the time scheme's
+    own discrete sense (the liquid never flows through the moving wall). The solid's momentum
+    equation is dropped: the flow answers a motion it does not cause.
+    """
+
+    def __init__(self, states: np.ndarray, period: float, scale: float = 1.0) -> None:
+        states = np.asarray(states, dtype=float)
+        if states.ndim != 2 or states.shape[0] < 3:
+            raise ValueError(f"PrescribedMotion: expected states of shape (n >= 3, ndofs), got {states.shape}")
+        if not (np.isfinite(period) and period > 0):
+            raise ValueError(f"PrescribedMotion: period = {period!r} is not allowed: expected a time > 0 s")
+        if not (np.isfinite(scale) and scale >= 0):
+            raise ValueError(f"PrescribedMotion: scale = {scale!r} is not allowed: expected a factor >= 0")
+        self.states, self.period, self.scale = states, float(period), float(scale)
+        self._idx: np.ndarray | None = None
+        self._coef: np.ndarray | None = None
+
+    def bind(self, idx: np.ndarray) -> None:
+        """Interpolate the recorded values at the global indices ``idx`` (the solid's velocities)."""
+        self._idx = np.asarray(idx, dtype=np.int64)
+        self._coef = np.fft.rfft(self.states[:, self._idx], axis=0) / self.states.shape[0]
+
+    def _interpolate(self, coef: np.ndarray, t: float, derivative: bool = False) -> np.ndarray:
+        """The real trigonometric interpolant of the phases (rfft coefficients ``coef``) at t, or
+        its time derivative (without the Nyquist term, whose derivative vanishes at the phases)."""
+        n = self.states.shape[0]
+        k = np.arange(coef.shape[0])
+        nyquist = 2 * k == n
+        w = np.where((k == 0) | nyquist, 1.0, 2.0)
+        phase = np.exp(2j * np.pi * k * float(t) / self.period)
+        if derivative:
+            w = np.where(nyquist, 0.0, w) * (2j * np.pi * k / self.period)
+        return np.real((w * phase) @ coef)
+
+    def values(self, t: float) -> np.ndarray:
+        """scale · V(t) [m s⁻¹] at the bound indices."""
+        return self.scale * self._interpolate(self._coef, t)
+
+    def state(self, t: float, u_block: slice) -> tuple[np.ndarray, np.ndarray]:
+        """The recorded state at t and its time derivative, interpolated, with the displacement
+        block ``u_block`` and the bound velocities times the scale (the liquid as recorded): a
+        start that the time scheme continues without a first-order step."""
+        coef = np.fft.rfft(self.states, axis=0) / self.states.shape[0]
+        x, xdot = self._interpolate(coef, t), self._interpolate(coef, t, derivative=True)
+        for y in (x, xdot):
+            y[u_block] *= self.scale
+            y[self._idx] *= self.scale
+        return x, xdot
+
+
 @dataclass(frozen=True)
 class InletProfile:
     """Inflow u_x(y, t) = ramp(t) · U_mean · shape(y): ``profile`` "parabolic" (max 1.5 U_mean) or
@@ -398,6 +454,8 @@ class FSIProblem:
     intorder : quadrature order (4: exact for the P2 mass terms on affine elements)
     min_det : :meth:`check` fails (the step is retried smaller) when det F drops below this
     solid_subdomain, rigid_subdomain, fluid_subdomain : subdomain names
+    prescribed : :class:`PrescribedMotion` or ``None``: the elastic solid's velocity imposed (its
+        momentum rows replaced by Dirichlet data; its kinematic rows kept), the flow answering it
     """
 
     def __init__(
@@ -419,6 +477,7 @@ class FSIProblem:
         rigid_subdomain: str = "head",
         body_boundaries: Sequence[str] = ("head_surface", "tail_surface"),
         min_det: float = 0.05,
+        prescribed: PrescribedMotion | None = None,
     ) -> None:
         if fluid is None and solid is None:
             raise ValueError("FSIProblem: neither fluid nor solid: nothing to solve")
@@ -432,6 +491,8 @@ class FSIProblem:
         if stiffening_by == "distance" and not (stiffening_length and stiffening_length > 0):
             raise ValueError(f"FSIProblem: stiffening_length = {stiffening_length!r} is not allowed "
                              "with stiffening_by = 'distance': expected a positive length [m]")
+        if prescribed is not None and (fluid is None or solid is None):
+            raise ValueError("FSIProblem: a prescribed motion needs a fluid and an elastic solid")
         if mesh_motion_radius is not None and not (np.isfinite(mesh_motion_radius) and mesh_motion_radius >= 0):
             raise ValueError(f"FSIProblem: mesh_motion_radius = {mesh_motion_radius!r} is not allowed: "
                              "expected a length >= 0 [m] (0 or None: the whole fluid mesh moves)")
@@ -553,6 +614,15 @@ class FSIProblem:
                 u_fixed = np.union1d(u_fixed, np.flatnonzero(far2))
             u_fixed = np.setdiff1d(u_fixed, np.setdiff1d(solid_dofs, rigid2))
             fixed += [self.index(2, u_fixed), self.index(3, u_fixed)]
+        self.prescribed = prescribed
+        if prescribed is not None:
+            if prescribed.states.shape[1] != self.ndofs:
+                raise ValueError(f"FSIProblem: the prescribed motion holds {prescribed.states.shape[1]} "
+                                 f"unknowns per state, this problem {self.ndofs}: not this mesh")
+            elastic = np.setdiff1d(solid_dofs, rigid2)
+            idx = np.concatenate([self.index(0, elastic), self.index(1, elastic)])
+            prescribed.bind(idx)
+            fixed.append(idx)
         used1 = (np.unique(np.concatenate([g.dofs1.ravel() for g in self.groups if g.name in FLUID_GROUPS]))
                  if fluid is not None else np.zeros(0, int))
         fixed.append(self.index(self.ip, np.setdiff1d(np.arange(self.N1), used1)))
@@ -852,6 +922,8 @@ class FSIProblem:
         g = np.zeros(self.ndofs)
         if self.inflow_dofs.size:
             g[self.inflow_dofs] = self.inlet.factor(t) * self.inflow_shape
+        if self.prescribed is not None and t is not None:
+            g[self.prescribed._idx] = self.prescribed.values(t)
         return g
 
     def apply_dirichlet(self, x: np.ndarray, t: float | None) -> np.ndarray:

@@ -1,0 +1,185 @@
+"""Stage 4b: the tail's recorded motion prescribed (physics.tail_motion = "prescribed"), coarse meshes."""
+
+import csv
+
+import numpy as np
+import pytest
+
+from streamer.cli import main
+from streamer.physics.fsi import PrescribedMotion
+from streamer.replay import _fingerprint, load_cycle, motion_definition
+from streamer.scene import SceneError, load_scene
+
+FSI = ["numerics.mesh.interface_size=6e-5", "numerics.mesh.biofilm_size=6e-5",
+       "numerics.mesh.wake_size=1.2e-4", "numerics.mesh.far_size=3e-4", "numerics.time.dt=2e-4"]
+
+
+def _args(keys):
+    return [a for kv in keys for a in ("--set", kv)]
+
+
+def _rows(folder):
+    rows = list(csv.DictReader(open(folder / "series.csv")))
+    return {k: np.array([float(r[k]) for r in rows]) for k in rows[0]}
+
+
+# ---------------------------------------------------------------------- the interpolant
+@pytest.mark.parametrize("n", [7, 8])
+def test_the_trigonometric_interpolant_is_exact_for_a_resolved_harmonic_and_its_rate(n):
+    """Phases of x(t) = a + b cos ωt + c sin 2ωt (resolved by n ≥ 5 phases, the Nyquist term of
+    an even n carrying nothing): the interpolant and its derivative are x and ẋ at any t."""
+    T, a, b, c = 3e-3, np.array([0.5, -1.0, 2.0]), np.array([1.0, 0.3, -0.7]), np.array([0.2, -0.4, 0.1])
+    w = 2 * np.pi / T
+
+    def x(t):
+        return a + b * np.cos(w * t) + c * np.sin(2 * w * t)
+
+    def xdot(t):
+        return -w * b * np.sin(w * t) + 2 * w * c * np.cos(2 * w * t)
+
+    states = np.array([x(T * k / n) for k in range(n)])
+    pm = PrescribedMotion(states, T, scale=2.5)
+    pm.bind(np.array([0, 2]))
+    for t in (0.0, 0.37 * T, 1.91 * T, -0.2 * T):
+        np.testing.assert_allclose(pm.values(t), 2.5 * x(t)[[0, 2]], rtol=0, atol=1e-12)
+        y, ydot = pm.state(t, u_block=slice(1, 2))
+        # the bound entries (0, 2) and the displacement block (1) are scaled; nothing else is here
+        np.testing.assert_allclose(y, 2.5 * x(t), rtol=0, atol=1e-12)
+        np.testing.assert_allclose(ydot, 2.5 * xdot(t), rtol=0, atol=1e-9 * w)
+
+
+@pytest.mark.parametrize("states, period, scale, what", [
+    (np.zeros(5), 1.0, 1.0, "shape"), (np.zeros((2, 3)), 1.0, 1.0, "shape"),
+    (np.zeros((4, 3)), 0.0, 1.0, "period"), (np.zeros((4, 3)), 1.0, -1.0, "scale"),
+    (np.zeros((4, 3)), 1.0, np.nan, "scale")])
+def test_a_bad_prescribed_motion_is_refused(states, period, scale, what):
+    with pytest.raises(ValueError, match=what):
+        PrescribedMotion(states, period, scale)
+
+
+# ---------------------------------------------------------------------- the scene keys
+@pytest.mark.parametrize("scene, sets, message", [
+    ("standard", ["physics.tail_motion=prescribed"], "tail_motion_source = ''"),
+    ("standard", ["physics.tail_motion_scale=2"], "read only with tail_motion = 'prescribed'"),
+    ("standard", ['physics.tail_motion_source="x"'], "read only with tail_motion = 'prescribed'"),
+    ("standard", ["physics.tail_motion=prescribed", 'physics.tail_motion_source="x"',
+                  "physics.tail_motion_scale=-1"], "tail_motion_scale"),
+    ("rigid-unsteady", ["physics.tail_motion=prescribed", 'physics.tail_motion_source="x"'],
+     "expected flow = 'unsteady' and structure = 'elastic'"),
+    ("static", ["physics.tail_motion=prescribed", 'physics.tail_motion_source="x"'],
+     "expected flow = 'unsteady' and structure = 'elastic'"),
+])
+def test_bad_prescribed_motion_keys_are_refused(scene, sets, message):
+    with pytest.raises(SceneError, match=message.replace("(", r"\(")):
+        load_scene(scene, sets)
+
+
+def test_the_prescribed_keys_define_a_recording_only_when_the_motion_is_prescribed():
+    plain = load_scene("standard")
+    # the keys added later leave the FSI tail's recordings and checkpoints as they were
+    assert "tail_motion" not in motion_definition(plain)["physics"]
+    assert "tail_motion" not in plain.identity_dict()["physics"]
+
+    def fp(scale):
+        return _fingerprint(motion_definition(load_scene("standard", [
+            "physics.tail_motion=prescribed", 'physics.tail_motion_source="/r"', f"physics.tail_motion_scale={scale}"])))
+
+    assert fp(1) != _fingerprint(motion_definition(plain)) and fp(1) != fp(2)
+
+
+# ---------------------------------------------------------------------- runs (coarse mesh)
+@pytest.fixture(scope="module")
+def recording(tmp_path_factory):
+    """A kicked tail on a coarse mesh, 9 ms recorded (its free vibration: one period closed)."""
+    out = tmp_path_factory.mktemp("fsi") / "run"
+    assert main(["run", "standard", "--quiet", "--out", str(out), "--set", "numerics.time.end=0.009",
+                 "--set", "numerics.replay.record_window=0.009", "--set", "numerics.fsi.kick=0.1"]
+                + _args(FSI)) == 0
+    return out
+
+
+@pytest.fixture(scope="module")
+def prescribed(recording, tmp_path_factory):
+    """2 ms of the recorded motion at scales 1 and 2, and at scale 1 with another Young's modulus."""
+    runs = {}
+    for tag, sets in {"x1": [], "x2": ["physics.tail_motion_scale=2"],
+                      "x1-E1000": ["materials.biofilm.youngs_modulus=1000"]}.items():
+        out = tmp_path_factory.mktemp("prescribed") / tag
+        assert main(["run", "standard", "--quiet", "--out", str(out), "--set", "numerics.time.end=0.002",
+                     "--set", "physics.tail_motion=prescribed",
+                     "--set", f'physics.tail_motion_source="{recording}"'] + _args(FSI + sets)) == 0
+        runs[tag] = _rows(out)
+    return runs
+
+
+def test_the_tail_moves_as_the_recording_says_and_linearly_in_the_scale(recording, prescribed):
+    one, two = prescribed["x1"], prescribed["x2"]
+    cyc = load_cycle(recording)
+    # the run starts in the recorded period's phase 0, the recording's last state
+    rec = _rows(recording)
+    assert one["tip_vy"][0] == pytest.approx(rec["tip_vy"][-1], rel=1e-12)
+    assert one["tip_uy"][0] == pytest.approx(rec["tip_uy"][-1], rel=1e-12)
+    assert two["tip_uy"][0] == pytest.approx(2 * rec["tip_uy"][-1], rel=1e-12)
+    # the tip's velocity is Dirichlet data, scale times the period's interpolant
+    np.testing.assert_allclose(two["tip_vy"], 2 * one["tip_vy"], rtol=1e-12, atol=1e-15)
+    # the displacement follows from ∂u/∂t = v in the solid alone, a linear equation: the scale
+    # carries over to round-off, whatever the liquid does
+    scale = np.abs(one["tip_uy"]).max()
+    np.testing.assert_allclose(two["tip_uy"], 2 * one["tip_uy"], rtol=0, atol=1e-9 * scale)
+    # and it is the time integral of the velocity, to the scheme's second order: the local
+    # error of a step is of the size (ω Δt)² |u|, ω = 2π / T
+    t, v = one["t"], one["tip_vy"]
+    integral = np.concatenate([[0.0], np.cumsum(0.5 * (v[1:] + v[:-1]) * np.diff(t))])
+    w_dt = 2 * np.pi / cyc.period * 2e-4
+    assert np.abs(one["tip_uy"] - one["tip_uy"][0] - integral).max() <= w_dt**2 * scale
+    assert np.ptp(one["tip_uy"]) > 0.1 * scale  # it does move
+
+
+def test_the_prescribed_tail_does_not_feel_its_stiffness(prescribed):
+    """The elastodynamics is dropped: the liquid's forces on a tail of E = 1000 Pa and 4000 Pa,
+    moved alike, are the same."""
+    a, b = prescribed["x1"], prescribed["x1-E1000"]
+    for k in ("drag", "lift", "tip_uy"):
+        np.testing.assert_allclose(b[k], a[k], rtol=1e-8, atol=1e-8 * np.abs(a[k]).max())
+
+
+def test_a_recording_of_another_mesh_is_refused(recording, tmp_path, capsys):
+    code = main(["run", "standard", "--quiet", "--out", str(tmp_path / "x"), "--set", "numerics.time.end=0.001",
+                 "--set", "physics.tail_motion=prescribed", "--set", f'physics.tail_motion_source="{recording}"']
+                + _args(FSI + ["numerics.mesh.interface_size=5e-5"]))
+    assert code == 2
+    err = capsys.readouterr().err
+    assert "tail_motion_source" in err and "mesh.interface_size" in err
+    assert not (tmp_path / "x").exists()
+
+
+def test_a_missing_recording_is_refused(tmp_path, capsys):
+    code = main(["run", "standard", "--quiet", "--out", str(tmp_path / "x"), "--set", "numerics.time.end=0.001",
+                 "--set", "physics.tail_motion=prescribed", "--set", f'physics.tail_motion_source="{tmp_path}"']
+                + _args(FSI))
+    assert code == 2
+    assert "physics.tail_motion_source" in capsys.readouterr().err
+
+
+# ---------------------------------------------------------------------- the study
+def test_the_study_reads_the_paper_crossing_between_the_scales_and_does_not_extrapolate():
+    from verification.prescribed_motion import crossing
+
+    rows = [{"scale": s, "fsi": {"speed_u0": 0.2 * s}, "replay": {"enh_mean": 1.0 * s, "enh_tail": 3.0 * s}}
+            for s in (1.0, 2.0, 3.0)] + [{"scale": 4.0, "error": "failed"}]
+    x = crossing(rows, "enh_tail", 7.5)  # between 2 (6 %) and 3 (9 %): at 2.5, 0.5 u0
+    assert x["bracketed"] and x["speed_u0"] == pytest.approx(0.5)
+    y = crossing(rows, "enh_mean", 11.0)
+    assert not y["bracketed"] and y["speed_u0"] is None
+    assert y["largest_speed_u0"] == pytest.approx(0.6) and y["largest"] == pytest.approx(3.0)
+
+
+@pytest.mark.parametrize("args, message", [
+    (["--scales", "0,1"], "factors > 0"), (["--scales", "a"], "comma-separated"), (["--scales", ""], "at least one"),
+    (["--end", "0.04"], "--end"), (["--jobs", "0"], "--jobs"), (["--reuse", "/nonexistent"], "--reuse")])
+def test_the_study_refuses_bad_arguments_before_it_runs(args, message, tmp_path, capsys):
+    from verification.prescribed_motion import main as study
+
+    assert study(args + ["--runs", str(tmp_path / "runs"), "--out", str(tmp_path / "out")]) == 2
+    assert message in capsys.readouterr().err
+    assert not (tmp_path / "runs").exists() and not (tmp_path / "out").exists()

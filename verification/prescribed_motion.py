@@ -1,0 +1,338 @@
+"""Stage 4b: how much tail motion would the paper's enhancement need? The tail's recorded motion,
+prescribed at a larger amplitude.
+
+    python -m verification.prescribed_motion [--scales 0.5,1,2,3] [--end 0.06] [--replay-end 1.0]
+        [--source-end 0.25] [--dt 2e-4] [--jobs 1] [--runs runs/prescribed] [--reuse DIR ...]
+        [--out lessons/verification/generated/prescribed_motion]
+    python -m verification.prescribed_motion --render DIR   # rewrite the table and figure from the JSON
+
+The flapping tail of our FSI moves its tip at about 0.2 u0 and raises Sh̄ by about 1 % where the
+paper reports +11 % (tail +27 %). The paper's own explanation is the tip's speed relative to
+the liquid. This study asks how fast the tip would have to move for our transport to give the
+paper's numbers, with everything else held: the shipped streamer's recorded limit cycle (its
+shape, its frequency f, its phase between points of the tail) is imposed on the tail at
+``scale`` times its displacement and velocity (``physics.tail_motion = "prescribed"``,
+:class:`streamer.physics.fsi.PrescribedMotion`), the liquid answers it on the moving mesh
+(Navier–Stokes, ALE; the tail's elastodynamics is dropped), and the substrate is replayed
+through the new flow's cycle as in the other studies.
+
+1. The source: the ``standard`` scene's FSI on the quick FSI mesh (40 µm on the surface), with
+   generalized-α (ρ∞ = 0.5) at ``--dt``, the mesh moving within R = 0.5 mm of the tail at Newton
+   tolerance 1e-5 (the mesh-motion page's setting, which moves the tip by < 0.01 %), from the
+   kicked static state to ``--source-end``, recording its last 25 ms; and its substrate
+   replayed for ``--replay-end`` s on the quick transport mesh (the reference row, "FSI").
+2. Per scale: the prescribed run from the source cycle's phase 0 (its displacement and
+   velocity times the scale, the liquid as recorded) to ``--end``, recording its last 25 ms
+   (the liquid's periodicity defect says whether it has settled into the imposed cycle); then
+   the substrate replayed through it for ``--replay-end`` s. Scale 1 repeats the FSI's own
+   motion: its enhancement against the FSI row is the check of the method. (A scale must be
+   > 0: the recorder finds the period from the tip's motion. The still tail in the shedding
+   wake is the rigid control of ``verification.stage4b_compare``.)
+
+Per row: the tip's amplitude and speed amplitude 2π f A / u0, the enhancements of Sh̄ and Sh̄_tail
+over the last tip period and the largest local increase near the tip
+(:func:`verification.stage4b_compare.analyse`). The tip speed at which the paper's +11 % and
++27 % are reached is read off by linear interpolation between the scales that bracket it; a
+value beyond the largest scale is reported as such, not extrapolated. Writes
+``prescribed_motion.json``, ``.md`` and ``.png``. ``--reuse DIR``: a finished run folder of the
+same scene (the mesh-motion study's ``q-R0.5mm-tol1e-05`` and its replay) serves instead of a new
+run. Each run is a separate single-threaded process; ``--jobs 2`` runs two scales at a time.
+
+Assumption (documented): a scaled motion is the recorded displacement field times the scale,
+so a larger swing keeps the recorded shape and stretches the tail slightly (second order in
+the slope; reported as the tip's mean streamwise displacement against the FSI's).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import subprocess
+import sys
+from concurrent.futures import ThreadPoolExecutor
+from pathlib import Path
+
+from streamer.scene import SceneError, load_scene
+
+from .outputs import StudyError, command_line, write_study
+from .stage4a_refinement import _series, analyse_level, ensure_level
+from .mesh_motion_radius import radius_sets, setting_keys
+from .tail_study import RECORD_WINDOW, replay_sets
+
+DEFAULT_OUT = Path("lessons/verification/generated/prescribed_motion")
+SCENE = "standard"
+#: the source FSI's mesh motion: R = 0.5 mm, Newton tolerance 1e-5 (verification.mesh_motion_radius)
+RADIUS, NEWTON_TOL = 5e-4, 1e-5
+DEFAULT_SCALES = (0.5, 1.0, 2.0, 3.0)
+DEFAULT_DT = 2e-4
+#: the paper's enhancements of Sh̄ and Sh̄_tail [%]
+PAPER = {"enh_mean": 11.0, "enh_tail": 27.0}
+
+
+def prescribed_keys(source: Path, scale: float) -> list[str]:
+    """The ``--set`` overrides of a tail moving as ``scale`` times the cycle recorded in ``source``."""
+    return ["physics.tail_motion=prescribed", f'physics.tail_motion_source="{Path(source).resolve()}"',
+            f"physics.tail_motion_scale={scale:g}"]
+
+
+def source_sets(d: float, dt: float, end: float) -> list[str]:
+    """The source FSI run (module docstring, step 1)."""
+    return radius_sets(RADIUS, d, dt, end, None, NEWTON_TOL)
+
+
+def _scale_tag(scale: float) -> str:
+    return f"x{scale:g}"
+
+
+def _replay(fsi_folder: Path, folder: Path, d: float, dt: float, replay_end: float, extra: list[str],
+            reuse: list[Path], label: str) -> dict:
+    from .stage4b_compare import analyse
+
+    sets = replay_sets("shipped", d, dt, fsi_folder, replay_end) + setting_keys(RADIUS, NEWTON_TOL) + extra
+    out, how = ensure_level(folder, SCENE, sets, replay_end, reuse)
+    res = {"how": how, **analyse(out, label)}
+    print(f"{label}: replay {how} {out}: dSh = {res['enh_mean']:+.3f} %, dSh_tail = {res['enh_tail']:+.3f} %",
+          flush=True)
+    return res
+
+
+def _defect(folder: Path) -> dict:
+    p = Path(folder) / "cycle.json"
+    return json.loads(p.read_text()).get("periodicity_defect", {}) if p.exists() else {}
+
+
+def _tip(folder: Path, end: float, u0: float) -> dict:
+    tip = analyse_level(folder, end)
+    s = _series(folder)
+    last = s["t"] >= s["t"][-1] - 1.0 / tip["frequency"] if tip["frequency"] else s["t"] >= s["t"][-1]
+    tip["mean_ux"] = float(s["tip_ux"][last].mean())
+    tip["speed_u0"] = 2 * math.pi * tip["frequency"] * tip["amplitude"] / u0 if tip["frequency"] else 0.0
+    return tip
+
+
+def _scale_row(scale: float, source: Path, d: float, u0: float, dt: float, end: float, replay_end: float | None,
+               runs: Path, reuse: list[Path]) -> dict:
+    extra = prescribed_keys(source, scale)
+    folder, how = ensure_level(runs / f"prescribed-{_scale_tag(scale)}", SCENE,
+                               radius_sets(RADIUS, d, dt, end, None, NEWTON_TOL) + extra, end, reuse)
+    row = {"label": f"prescribed × {scale:g}", "scale": scale, "fsi": {"how": how, **_tip(folder, end, u0)},
+           "defect": _defect(folder)}
+    print(f"scale {scale:g}: {how} {folder}: A = {1e6 * row['fsi']['amplitude']:.4g} µm, "
+          f"liquid defect {row['defect'].get('v', math.nan):.3g}", flush=True)
+    if replay_end is not None:
+        row["replay"] = _replay(folder, runs / f"replay-{_scale_tag(scale)}", d, dt, replay_end, extra, reuse,
+                                row["label"])
+    return row
+
+
+def crossing(rows: list[dict], key: str, level: float) -> dict:
+    """The tip speed / u0 at which the enhancement ``key`` reaches ``level`` [%], linearly
+    interpolated between the prescribed rows that bracket it; beyond the largest: ``above``."""
+    pts = sorted((r["fsi"]["speed_u0"], r["replay"][key]) for r in rows if r.get("replay") and "scale" in r)
+    for (v0, e0), (v1, e1) in zip(pts, pts[1:]):
+        if (e0 - level) * (e1 - level) <= 0 and e1 != e0:
+            return {"speed_u0": v0 + (level - e0) * (v1 - v0) / (e1 - e0), "bracketed": True}
+    top = max(pts, key=lambda p: p[0]) if pts else (math.nan, math.nan)
+    return {"speed_u0": None, "bracketed": False, "largest_speed_u0": top[0], "largest": top[1]}
+
+
+def run(scales: list[float], dt: float = DEFAULT_DT, end: float = 0.06, replay_end: float | None = 1.0,
+        source_end: float = 0.25, runs: Path = Path("runs/prescribed"), jobs: int = 1,
+        reuse: list[Path] | None = None) -> dict:
+    """The study (module docstring); ``replay_end`` None: the flows only."""
+    if not scales:
+        raise StudyError("--scales '' is not allowed: expected at least one scale")
+    for s in scales:
+        if not (math.isfinite(s) and s > 0):
+            raise StudyError(f"--scales {s!r} is not allowed: expected factors > 0 (a still tail has no "
+                             "period to record; its control is the rigid run of verification.stage4b_compare)")
+    if not dt > 0:
+        raise StudyError(f"--dt {dt!r} is not allowed: expected a time step > 0 s")
+    for name, t in (("--end", end), ("--source-end", source_end)):
+        if not t > 2 * RECORD_WINDOW:
+            raise StudyError(f"{name} {t!r} is not allowed: expected more than {2 * RECORD_WINDOW:g} s "
+                             "(the recorded window and a start before it)")
+    if replay_end is not None and not replay_end > dt:
+        raise StudyError(f"--replay-end {replay_end!r} is not allowed: expected more than one step ({dt:g} s)")
+    if jobs < 1:
+        raise StudyError(f"--jobs {jobs!r} is not allowed: expected at least 1")
+    reuse = [Path(r) for r in reuse or []]
+    for r in reuse:
+        if not (r / "summary.json").exists():
+            raise StudyError(f"--reuse {str(r)!r} is not allowed: it holds no finished run (summary.json)")
+    base = load_scene(SCENE)
+    d, u0 = base.geometry.head_diameter, base.boundaries.inlet_velocity
+    runs = Path(runs)
+    try:
+        load_scene(SCENE, source_sets(d, dt, source_end))
+        for s in scales:  # every scene is valid before the first run starts
+            load_scene(SCENE, source_sets(d, dt, end) + prescribed_keys(runs / "fsi", s))
+    except SceneError as exc:
+        raise StudyError(str(exc)) from exc
+    runs.mkdir(parents=True, exist_ok=True)
+    source, how = ensure_level(runs / "fsi", SCENE, source_sets(d, dt, source_end), source_end, reuse)
+    ref = {"label": "FSI", "fsi": {"how": how, **_tip(source, source_end, u0)}, "defect": _defect(source)}
+    print(f"FSI {how} {source}: f = {ref['fsi']['frequency']:.5g} Hz, A = {1e6 * ref['fsi']['amplitude']:.4g} µm",
+          flush=True)
+    def one(s: float) -> dict:
+        try:
+            return _scale_row(s, source, d, u0, dt, end, replay_end, runs, reuse)
+        except (subprocess.CalledProcessError, StudyError) as exc:  # one scale lost, not the study
+            print(f"scale {s:g}: failed: {exc}", flush=True)
+            return {"label": f"prescribed × {s:g}", "scale": s, "error": str(exc)}
+
+    jobs_list = [lambda s=s: one(s) for s in scales]
+    if replay_end is not None:
+        jobs_list.insert(0, lambda: ref.update(replay=_replay(source, runs / "replay-fsi", d, dt, replay_end, [],
+                                                              reuse, "FSI")))
+    with ThreadPoolExecutor(max_workers=jobs) as pool:
+        out = list(pool.map(lambda f: f(), jobs_list))
+    rows = [r for r in out if isinstance(r, dict)]
+    res = {"scene": SCENE, "head_diameter": d, "inlet_velocity": u0, "dt": dt, "end": end,
+           "source_end": source_end, "replay_end": replay_end, "source": str(source),
+           "mesh_motion_radius": RADIUS, "newton_tol": NEWTON_TOL, "reference": ref, "rows": rows}
+    if replay_end is not None:
+        res["paper_crossings"] = {k: {"level": v, **crossing(rows, k, v)} for k, v in PAPER.items()}
+        one = next((r for r in rows if r["scale"] == 1.0 and r.get("replay")), None)
+        if one is not None and ref.get("replay"):
+            res["check"] = {k: one["replay"][k] - ref["replay"][k] for k in ("enh_mean", "enh_tail", "Sh_mean_0")}
+    return res
+
+
+def _f(v, fmt: str) -> str:
+    return "—" if v is None or (isinstance(v, float) and not math.isfinite(v)) else format(v, fmt)
+
+
+def _cells(r: dict, d: float) -> list[str]:
+    if "error" in r:
+        return [r["label"], "failed: see the JSON"] + ["—"] * 9
+    t, p, df = r["fsi"], r.get("replay") or {}, r.get("defect") or {}
+    near = p.get("near_tip")
+    return [r["label"], _f(1e6 * t["amplitude"], ".1f"), _f(t["amplitude"] / d, ".3f"), _f(t["frequency"], ".1f"),
+            _f(t["speed_u0"], ".3f"), _f(1e6 * t["mean_ux"], ".2f"),
+            _f(None if "v" not in df else 100 * df["v"], ".2f"),
+            _f(p.get("enh_mean"), "+.2f"), _f(p.get("enh_mean_max"), "+.2f"), _f(p.get("enh_tail"), "+.2f"),
+            "—" if near is None else f"{near:+.0f}"]
+
+
+def markdown(res: dict, command: str) -> str:
+    d = res["head_diameter"]
+    lines = [f"<!-- generated by {command} -->", "",
+             f"**The recorded motion at larger amplitudes** (quick meshes; Δt = {1e3 * res['dt']:g} ms, "
+             f"generalized-α; FSI: the free tail to {res['source_end']:g} s; prescribed: "
+             f"the FSI's last period imposed at the scale, to {res['end']:g} s; the substrate replayed "
+             f"for {res['replay_end']:g} s; enhancements over the last tip period, in per cent of the "
+             "static values; the liquid's periodicity defect: the largest change of the velocity over "
+             "one period of the recording, relative to its largest value)", "",
+             "| run | A [µm] | A / d | f [Hz] | tip speed / u0 | tip mean u_x [µm] | liquid defect [%] "
+             "| ΔSh̄ [%] | largest ΔSh̄ [%] | ΔSh̄_tail [%] | near the tip [%] |",
+             "|---|---|---|---|---|---|---|---|---|---|---|"]
+    for r in [res["reference"]] + sorted(res["rows"], key=lambda r: r["scale"]):
+        lines.append("| " + " | ".join(_cells(r, d)) + " |")
+    if res.get("check"):
+        c = res["check"]
+        lines += ["", f"The check: prescribed × 1 against the FSI, ΔSh̄ {c['enh_mean']:+.3f} and ΔSh̄_tail "
+                  f"{c['enh_tail']:+.3f} percentage points (Sh̄₀ {c['Sh_mean_0']:+.2g})."]
+    cr = res.get("paper_crossings") or {}
+    if cr:
+        words = []
+        for k, name in (("enh_mean", "Sh̄"), ("enh_tail", "Sh̄_tail")):
+            x = cr[k]
+            if x["bracketed"]:
+                words.append(f"the paper's {name} +{x['level']:g} % at a tip speed of {x['speed_u0']:.2f} u0")
+            else:
+                words.append(f"the paper's {name} +{x['level']:g} % not reached up to {x['largest_speed_u0']:.2f} u0 "
+                             f"(there {x['largest']:+.2f} %)")
+        lines += ["", "Read off between the scales: " + "; ".join(words) + "."]
+    return "\n".join(lines) + "\n"
+
+
+def figure(res: dict, path: Path) -> Path:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(1, 2, figsize=(11, 3.8), constrained_layout=True)
+    rows = [res["reference"]] + sorted(res["rows"], key=lambda r: r["scale"])
+    for i, r in enumerate(rows):
+        p = r.get("replay")
+        if not p or not (Path(p["folder"]) / "series.csv").exists():
+            continue
+        s = _series(Path(p["folder"]))
+        axes[0].plot(s["t"], 100 * (s["Sh_mean"] / s["Sh_mean"][0] - 1), lw=0.7, color=f"C{i}",
+                     ls="--" if r["label"] == "FSI" else "-", label=r["label"])
+    pres = [r for r in rows if "scale" in r and r.get("replay") and "fsi" in r]
+    v = [r["fsi"]["speed_u0"] for r in pres]
+    for key, mk, name in (("enh_mean", "o-", "Sh̄"), ("enh_tail", "s-", "Sh̄_tail")):
+        line, = axes[1].plot(v, [r["replay"][key] for r in pres], mk, label=f"prescribed: {name}")
+        ref = res["reference"].get("replay")
+        if ref:
+            axes[1].plot(res["reference"]["fsi"]["speed_u0"], ref[key], "x", ms=9, color=line.get_color(),
+                         label=f"FSI: {name}")
+        axes[1].axhline(PAPER[key], color=line.get_color(), lw=0.8, ls=":", label=f"paper: {name} +{PAPER[key]:g} %")
+    axes[0].set_xlabel("t [s] (replay)")
+    axes[0].set_title("Sh̄ / Sh̄₀ − 1 [%]", fontsize=10)
+    axes[0].legend(fontsize=7)
+    axes[1].set_xlabel("tip speed amplitude 2π f A / u0")
+    axes[1].set_title("last tip period: enhancement [%]", fontsize=10)
+    axes[1].legend(fontsize=7)
+    for ax in axes:
+        ax.grid(alpha=0.3)
+        ax.axhline(0, color="k", lw=0.5)
+    fig.suptitle("stage 4b: the recorded tail motion, prescribed at larger amplitudes (quick meshes)", fontsize=10)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def render(out: Path, command: str) -> list[Path]:
+    p = Path(out) / "prescribed_motion.json"
+    try:
+        res = json.loads(p.read_text())
+    except (OSError, ValueError) as exc:
+        raise StudyError(f"--render {str(out)!r} is not allowed: {exc}; expected a folder with prescribed_motion.json")
+    return write_study(Path(out), "prescribed_motion", res, markdown(res, res.get("command", command)), figure)
+
+
+def _scales(text: str) -> list[float]:
+    try:
+        return [float(x) for x in text.split(",") if x.strip()]
+    except ValueError:
+        raise StudyError(f"--scales {text!r} is not allowed: expected comma-separated numbers > 0") from None
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--scales", default=",".join(f"{s:g}" for s in DEFAULT_SCALES),
+                    help="comma-separated factors of the recorded motion")
+    ap.add_argument("--dt", type=float, default=DEFAULT_DT, help="time step of every run [s]")
+    ap.add_argument("--end", type=float, default=0.06, help="end time of each prescribed run [s]")
+    ap.add_argument("--source-end", type=float, default=0.25, help="end time of the source FSI [s]")
+    ap.add_argument("--replay-end", type=float, default=1.0, help="replayed transport end time [s]")
+    ap.add_argument("--no-replay", action="store_true", help="the flows only")
+    ap.add_argument("--jobs", type=int, default=1, help="runs at a time (each single-threaded)")
+    ap.add_argument("--runs", type=Path, default=Path("runs/prescribed"))
+    ap.add_argument("--reuse", type=Path, action="append", default=[], metavar="DIR",
+                    help="a finished run folder of the same scene to use instead of a new run (repeatable)")
+    ap.add_argument("--out", type=Path, default=DEFAULT_OUT)
+    ap.add_argument("--render", type=Path, help="rewrite the table and figure from DIR/prescribed_motion.json")
+    a = ap.parse_args(argv)
+    command = command_line("verification.prescribed_motion", argv)
+    try:
+        if a.render:
+            render(a.render, command)
+            return 0
+        res = run(_scales(a.scales), a.dt, a.end, None if a.no_replay else a.replay_end, a.source_end, a.runs,
+                  a.jobs, a.reuse)
+    except StudyError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    res["command"] = command
+    write_study(a.out, "prescribed_motion", res, markdown(res, command), figure)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
