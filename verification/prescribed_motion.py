@@ -33,7 +33,9 @@ Per row: the tip's amplitude and speed amplitude 2π f A / u0, the enhancements 
 over the last tip period and the largest local increase near the tip
 (:func:`verification.stage4b_compare.analyse`). The tip speed at which the paper's +11 % and
 +27 % are reached is read off by linear interpolation between the scales that bracket it; a
-value beyond the largest scale is reported as such, not extrapolated. Writes
+value beyond the largest scale is reported as such. Beside it, a least-squares power law
+enh ∝ speed^p through the prescribed rows (log–log) and the speed at which it would reach the
+paper's levels, marked as an extrapolation when it lies beyond the runs. Writes
 ``prescribed_motion.json``, ``.md`` and ``.png``. ``--reuse DIR``: a finished run folder of the
 same scene (the mesh-motion study's ``q-R0.5mm-tol1e-05`` and its replay) serves instead of a new
 run. Each run is a separate single-threaded process; ``--jobs 2`` runs two scales at a time.
@@ -52,6 +54,8 @@ import subprocess
 import sys
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
+
+import numpy as np
 
 from streamer.scene import SceneError, load_scene
 
@@ -137,6 +141,21 @@ def crossing(rows: list[dict], key: str, level: float) -> dict:
     return {"speed_u0": None, "bracketed": False, "largest_speed_u0": top[0], "largest": top[1]}
 
 
+def power_law(rows: list[dict], key: str, level: float) -> dict | None:
+    """A least-squares power law enh = a · speed^p through the prescribed rows (log–log), and the
+    tip speed / u0 at which it reaches ``level`` [%]: an extrapolation when beyond the rows,
+    reported as one; None with fewer than two rows of positive enhancement."""
+    pts = [(r["fsi"]["speed_u0"], r["replay"][key]) for r in rows
+           if r.get("replay") and "scale" in r and r["replay"][key] > 0 and r["fsi"]["speed_u0"] > 0]
+    if len(pts) < 2:
+        return None
+    lv, le = np.log([p[0] for p in pts]), np.log([p[1] for p in pts])
+    p, b = np.polyfit(lv, le, 1)
+    speed = float(np.exp((math.log(level) - b) / p))
+    return {"exponent": float(p), "speed_u0": speed, "extrapolated": speed > max(v for v, _ in pts),
+            "largest_residual": float(np.max(np.abs(le - (p * lv + b))))}
+
+
 def run(scales: list[float], dt: float = DEFAULT_DT, end: float = 0.06, replay_end: float | None = 1.0,
         source_end: float = 0.25, runs: Path = Path("runs/prescribed"), jobs: int = 1,
         reuse: list[Path] | None = None) -> dict:
@@ -193,7 +212,14 @@ def run(scales: list[float], dt: float = DEFAULT_DT, end: float = 0.06, replay_e
            "source_end": source_end, "replay_end": replay_end, "source": str(source),
            "mesh_motion_radius": RADIUS, "newton_tol": NEWTON_TOL, "reference": ref, "rows": rows}
     if replay_end is not None:
-        res["paper_crossings"] = {k: {"level": v, **crossing(rows, k, v)} for k, v in PAPER.items()}
+        res["paper_crossings"] = {k: {"level": v, **crossing(rows, k, v), "power_law": power_law(rows, k, v)}
+                                  for k, v in PAPER.items()}
+        f, v_fsi = ref["fsi"]["frequency"], ref["fsi"]["speed_u0"]
+        for c in res["paper_crossings"].values():
+            pl = c["power_law"]
+            if pl and f:  # that speed at the recorded frequency: the amplitude, and against the FSI
+                pl["amplitude_d"] = pl["speed_u0"] * u0 / (2 * math.pi * f * d)
+                pl["times_fsi_speed"] = pl["speed_u0"] / v_fsi if v_fsi else None
         one = next((r for r in rows if r["scale"] == 1.0 and r.get("replay")), None)
         if one is not None and ref.get("replay"):
             res["check"] = {k: one["replay"][k] - ref["replay"][k] for k in ("enh_mean", "enh_tail", "Sh_mean_0")}
@@ -232,8 +258,9 @@ def markdown(res: dict, command: str) -> str:
         lines.append("| " + " | ".join(_cells(r, d)) + " |")
     if res.get("check"):
         c = res["check"]
+        same = "the same Sh̄₀" if c["Sh_mean_0"] == 0 else f"Sh̄₀ {c['Sh_mean_0']:+.3g}"
         lines += ["", f"The check: prescribed × 1 against the FSI, ΔSh̄ {c['enh_mean']:+.3f} and ΔSh̄_tail "
-                  f"{c['enh_tail']:+.3f} percentage points (Sh̄₀ {c['Sh_mean_0']:+.2g})."]
+                  f"{c['enh_tail']:+.3f} percentage points ({same})."]
     cr = res.get("paper_crossings") or {}
     if cr:
         words = []
@@ -245,6 +272,17 @@ def markdown(res: dict, command: str) -> str:
                 words.append(f"the paper's {name} +{x['level']:g} % not reached up to {x['largest_speed_u0']:.2f} u0 "
                              f"(there {x['largest']:+.2f} %)")
         lines += ["", "Read off between the scales: " + "; ".join(words) + "."]
+        fits = []
+        for k, name in (("enh_mean", "Sh̄"), ("enh_tail", "Sh̄_tail")):
+            pl = cr[k].get("power_law")
+            if pl:
+                fits.append(f"Δ{name} ∝ speed^{pl['exponent']:.2f} (largest log residual {pl['largest_residual']:.2f}) "
+                            f"reaches +{cr[k]['level']:g} % at {pl['speed_u0']:.2f} u0"
+                            + (f" ({pl['times_fsi_speed']:.1f} times the free tail's tip speed; an amplitude "
+                               f"of {pl['amplitude_d']:.2f} d at its frequency)" if pl.get("amplitude_d") else "")
+                            + (" — an extrapolation beyond the runs" if pl["extrapolated"] else ""))
+        if fits:
+            lines += ["", "A power law through the prescribed rows (least squares in log–log): " + "; ".join(fits) + "."]
     return "\n".join(lines) + "\n"
 
 

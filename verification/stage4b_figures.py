@@ -100,6 +100,13 @@ def numbers(run: Path) -> dict:
         out[k] = {"max": float(np.max(y[1:])), "last_period_mean": m,
                   "last_period_amplitude": float(0.5 * np.ptp(y[last])),
                   "enhancement_of_mean": m / y[0] - 1.0, "enhancement_of_max": float(np.max(y[1:])) / y[0] - 1.0}
+    if "balance_relative" in s:  # the global balance defect, in uptakes: the last period and the worst step
+        b = np.abs(s["balance_relative"])
+        worst = int(np.nanargmax(b[1:])) + 1
+        out["balance"] = {"last_period_max": float(np.nanmax(b[last])), "worst": float(b[worst]),
+                          "worst_t": float(t[worst])}
+        if "balance_divergence_relative" in s:
+            out["balance"]["divergence_last_period_max"] = float(np.nanmax(np.abs(s["balance_divergence_relative"][last])))
     periods = max(2, min(6, int((t[-1] - t[0]) / T)))  # up to six periods for the spectrum
     two = t >= t[-1] - periods * T - 1e-12
     out["spectrum_periods"] = periods
@@ -167,6 +174,10 @@ def paper_table(nb: dict) -> str:
         ("tip amplitude, frequency", f"{1e6 * (nb['tip']['amplitude'] or float('nan')):.1f} µm, "
          f"{nb['tip']['frequency'] or float('nan'):.1f} Hz", "—"),
     ]
+    bal = nb.get("balance")
+    if bal:
+        rows.append(("global balance defect, last period (worst step) [uptakes]",
+                     f"{bal['last_period_max']:.2g} ({bal['worst']:.3g} at t = {bal['worst_t']:.4g} s)", "—"))
     lines = ["| quantity | this run | paper |", "|---|---|---|"] + [f"| {a} | {b} | {c} |" for a, b, c in rows]
     lines += ["", f"Last-period window: {nb['window_s'][0]:.4f}–{nb['window_s'][1]:.4f} s of the run "
               f"(t_end = {nb['t_end']:.4f} s). Harmonic amplitudes A1 (tip frequency) and A2 (twice it), "
