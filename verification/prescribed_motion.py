@@ -2,7 +2,7 @@
 prescribed at a larger amplitude.
 
     python -m verification.prescribed_motion [--scales 0.5,1,2,3] [--end 0.06] [--replay-end 1.0]
-        [--source-end 0.25] [--dt 2e-4] [--jobs 1] [--runs runs/prescribed] [--reuse DIR ...]
+        [--source-end 0.25] [--dt 2e-4] [--fsi-h H] [--jobs 1] [--runs runs/prescribed] [--reuse DIR ...]
         [--out lessons/verification/generated/prescribed_motion]
     python -m verification.prescribed_motion --render DIR   # rewrite the table and figure from the JSON
 
@@ -16,7 +16,8 @@ shape, its frequency f, its phase between points of the tail) is imposed on the 
 (Navier–Stokes, ALE; the tail's elastodynamics is dropped), and the substrate is replayed
 through the new flow's cycle as in the other studies.
 
-1. The source: the ``standard`` scene's FSI on the quick FSI mesh (40 µm on the surface), with
+1. The source: the ``standard`` scene's FSI on the quick FSI mesh (40 µm on the surface;
+   ``--fsi-h H``: H on the surface, 0: the scene's own 20 µm mesh), with
    generalized-α (ρ∞ = 0.5) at ``--dt``, the mesh moving within R = 0.5 mm of the tail at Newton
    tolerance 1e-5 (the mesh-motion page's setting, which moves the tip by < 0.01 %), from the
    kicked static state to ``--source-end``, recording its last 25 ms; and its substrate
@@ -80,9 +81,10 @@ def prescribed_keys(source: Path, scale: float) -> list[str]:
             f"physics.tail_motion_scale={scale:g}"]
 
 
-def source_sets(d: float, dt: float, end: float) -> list[str]:
-    """The source FSI run (module docstring, step 1)."""
-    return radius_sets(RADIUS, d, dt, end, None, NEWTON_TOL)
+def source_sets(d: float, dt: float, end: float, h: float | None = None) -> list[str]:
+    """The FSI runs (the source, module docstring step 1; a prescribed run with its keys added) on
+    the FSI mesh of surface size ``h`` (None: the quick mesh; 0: the scene's own)."""
+    return radius_sets(RADIUS, d, dt, end, h, NEWTON_TOL)
 
 
 def _scale_tag(scale: float) -> str:
@@ -90,10 +92,10 @@ def _scale_tag(scale: float) -> str:
 
 
 def _replay(fsi_folder: Path, folder: Path, d: float, dt: float, replay_end: float, extra: list[str],
-            reuse: list[Path], label: str) -> dict:
+            reuse: list[Path], label: str, h: float | None = None) -> dict:
     from .stage4b_compare import analyse
 
-    sets = replay_sets("shipped", d, dt, fsi_folder, replay_end) + setting_keys(RADIUS, NEWTON_TOL) + extra
+    sets = replay_sets("shipped", d, dt, fsi_folder, replay_end, h) + setting_keys(RADIUS, NEWTON_TOL) + extra
     out, how = ensure_level(folder, SCENE, sets, replay_end, reuse)
     res = {"how": how, **analyse(out, label)}
     print(f"{label}: replay {how} {out}: dSh = {res['enh_mean']:+.3f} %, dSh_tail = {res['enh_tail']:+.3f} %",
@@ -116,17 +118,17 @@ def _tip(folder: Path, end: float, u0: float) -> dict:
 
 
 def _scale_row(scale: float, source: Path, d: float, u0: float, dt: float, end: float, replay_end: float | None,
-               runs: Path, reuse: list[Path]) -> dict:
+               runs: Path, reuse: list[Path], h: float | None = None) -> dict:
     extra = prescribed_keys(source, scale)
     folder, how = ensure_level(runs / f"prescribed-{_scale_tag(scale)}", SCENE,
-                               radius_sets(RADIUS, d, dt, end, None, NEWTON_TOL) + extra, end, reuse)
+                               source_sets(d, dt, end, h) + extra, end, reuse)
     row = {"label": f"prescribed × {scale:g}", "scale": scale, "fsi": {"how": how, **_tip(folder, end, u0)},
            "defect": _defect(folder)}
     print(f"scale {scale:g}: {how} {folder}: A = {1e6 * row['fsi']['amplitude']:.4g} µm, "
           f"liquid defect {row['defect'].get('v', math.nan):.3g}", flush=True)
     if replay_end is not None:
         row["replay"] = _replay(folder, runs / f"replay-{_scale_tag(scale)}", d, dt, replay_end, extra, reuse,
-                                row["label"])
+                                row["label"], h)
     return row
 
 
@@ -158,7 +160,7 @@ def power_law(rows: list[dict], key: str, level: float) -> dict | None:
 
 def run(scales: list[float], dt: float = DEFAULT_DT, end: float = 0.06, replay_end: float | None = 1.0,
         source_end: float = 0.25, runs: Path = Path("runs/prescribed"), jobs: int = 1,
-        reuse: list[Path] | None = None) -> dict:
+        reuse: list[Path] | None = None, h: float | None = None) -> dict:
     """The study (module docstring); ``replay_end`` None: the flows only."""
     if not scales:
         raise StudyError("--scales '' is not allowed: expected at least one scale")
@@ -176,6 +178,8 @@ def run(scales: list[float], dt: float = DEFAULT_DT, end: float = 0.06, replay_e
         raise StudyError(f"--replay-end {replay_end!r} is not allowed: expected more than one step ({dt:g} s)")
     if jobs < 1:
         raise StudyError(f"--jobs {jobs!r} is not allowed: expected at least 1")
+    if h is not None and not (math.isfinite(h) and h >= 0):
+        raise StudyError(f"--fsi-h {h!r} is not allowed: expected a mesh size > 0 m, or 0 for the scene's own mesh")
     reuse = [Path(r) for r in reuse or []]
     for r in reuse:
         if not (r / "summary.json").exists():
@@ -184,19 +188,19 @@ def run(scales: list[float], dt: float = DEFAULT_DT, end: float = 0.06, replay_e
     d, u0 = base.geometry.head_diameter, base.boundaries.inlet_velocity
     runs = Path(runs)
     try:
-        load_scene(SCENE, source_sets(d, dt, source_end))
+        load_scene(SCENE, source_sets(d, dt, source_end, h))
         for s in scales:  # every scene is valid before the first run starts
-            load_scene(SCENE, source_sets(d, dt, end) + prescribed_keys(runs / "fsi", s))
+            load_scene(SCENE, source_sets(d, dt, end, h) + prescribed_keys(runs / "fsi", s))
     except SceneError as exc:
         raise StudyError(str(exc)) from exc
     runs.mkdir(parents=True, exist_ok=True)
-    source, how = ensure_level(runs / "fsi", SCENE, source_sets(d, dt, source_end), source_end, reuse)
+    source, how = ensure_level(runs / "fsi", SCENE, source_sets(d, dt, source_end, h), source_end, reuse)
     ref = {"label": "FSI", "fsi": {"how": how, **_tip(source, source_end, u0)}, "defect": _defect(source)}
     print(f"FSI {how} {source}: f = {ref['fsi']['frequency']:.5g} Hz, A = {1e6 * ref['fsi']['amplitude']:.4g} µm",
           flush=True)
     def one(s: float) -> dict:
         try:
-            return _scale_row(s, source, d, u0, dt, end, replay_end, runs, reuse)
+            return _scale_row(s, source, d, u0, dt, end, replay_end, runs, reuse, h)
         except (subprocess.CalledProcessError, StudyError) as exc:  # one scale lost, not the study
             print(f"scale {s:g}: failed: {exc}", flush=True)
             return {"label": f"prescribed × {s:g}", "scale": s, "error": str(exc)}
@@ -204,13 +208,13 @@ def run(scales: list[float], dt: float = DEFAULT_DT, end: float = 0.06, replay_e
     jobs_list = [lambda s=s: one(s) for s in scales]
     if replay_end is not None:
         jobs_list.insert(0, lambda: ref.update(replay=_replay(source, runs / "replay-fsi", d, dt, replay_end, [],
-                                                              reuse, "FSI")))
+                                                              reuse, "FSI", h)))
     with ThreadPoolExecutor(max_workers=jobs) as pool:
         out = list(pool.map(lambda f: f(), jobs_list))
     rows = [r for r in out if isinstance(r, dict)]
     res = {"scene": SCENE, "head_diameter": d, "inlet_velocity": u0, "dt": dt, "end": end,
            "source_end": source_end, "replay_end": replay_end, "source": str(source),
-           "mesh_motion_radius": RADIUS, "newton_tol": NEWTON_TOL, "reference": ref, "rows": rows}
+           "mesh_motion_radius": RADIUS, "newton_tol": NEWTON_TOL, "fsi_h": h, "reference": ref, "rows": rows}
     if replay_end is not None:
         res["paper_crossings"] = {k: {"level": v, **crossing(rows, k, v), "power_law": power_law(rows, k, v)}
                                   for k, v in PAPER.items()}
@@ -242,10 +246,17 @@ def _cells(r: dict, d: float) -> list[str]:
             "—" if near is None else f"{near:+.0f}"]
 
 
+def _meshes(res: dict) -> str:
+    h = res.get("fsi_h")
+    fsi = ("the quick FSI mesh (40 µm on the surface)" if h is None else "the scene's own FSI mesh (20 µm)"
+           if h == 0 else f"an FSI mesh of {1e6 * h:g} µm on the surface")
+    return fsi + ", the quick transport mesh"
+
+
 def markdown(res: dict, command: str) -> str:
     d = res["head_diameter"]
     lines = [f"<!-- generated by {command} -->", "",
-             f"**The recorded motion at larger amplitudes** (quick meshes; Δt = {1e3 * res['dt']:g} ms, "
+             f"**The recorded motion at larger amplitudes** ({_meshes(res)}; Δt = {1e3 * res['dt']:g} ms, "
              f"generalized-α; FSI: the free tail to {res['source_end']:g} s; prescribed: "
              f"the FSI's last period imposed at the scale, to {res['end']:g} s; the substrate replayed "
              f"for {res['replay_end']:g} s; enhancements over the last tip period, in per cent of the "
@@ -319,7 +330,7 @@ def figure(res: dict, path: Path) -> Path:
     for ax in axes:
         ax.grid(alpha=0.3)
         ax.axhline(0, color="k", lw=0.5)
-    fig.suptitle("stage 4b: the recorded tail motion, prescribed at larger amplitudes (quick meshes)", fontsize=10)
+    fig.suptitle(f"stage 4b: the recorded tail motion, prescribed at larger amplitudes ({_meshes(res)})", fontsize=9)
     fig.savefig(path, dpi=110)
     plt.close(fig)
     return path
@@ -350,6 +361,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--source-end", type=float, default=0.25, help="end time of the source FSI [s]")
     ap.add_argument("--replay-end", type=float, default=1.0, help="replayed transport end time [s]")
     ap.add_argument("--no-replay", action="store_true", help="the flows only")
+    ap.add_argument("--fsi-h", type=float, default=None,
+                    help="FSI mesh size on the surface [m] (default: the quick 40 µm; 0: the scene's own 20 µm mesh)")
     ap.add_argument("--jobs", type=int, default=1, help="runs at a time (each single-threaded)")
     ap.add_argument("--runs", type=Path, default=Path("runs/prescribed"))
     ap.add_argument("--reuse", type=Path, action="append", default=[], metavar="DIR",
@@ -363,7 +376,7 @@ def main(argv: list[str] | None = None) -> int:
             render(a.render, command)
             return 0
         res = run(_scales(a.scales), a.dt, a.end, None if a.no_replay else a.replay_end, a.source_end, a.runs,
-                  a.jobs, a.reuse)
+                  a.jobs, a.reuse, a.fsi_h)
     except StudyError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
