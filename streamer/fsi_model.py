@@ -165,14 +165,18 @@ class FSIModel:
         """A prescribed tail starts in the recorded cycle's phase 0, its displacement (and the
         mesh's) and its velocity times the scale, the liquid as recorded (it adapts within a few
         periods), with the interpolated time derivative (generalized-α) and the state one step
-        earlier (BDF2), so that no first-order start offsets the tail's mean position;
+        earlier (BDF2), so that no first-order start offsets the tail's mean position; the mesh
+        is this problem's extension of the scaled tail (:meth:`FSIProblem.extend_mesh`);
         ``static_x`` is the steady rigid flow, the transport's static start."""
         pr, dt = self.problem, self.scene.numerics.dt
         self.static_x = self.steady_rigid_flow()
         u_block = slice(2 * pr.N2, 4 * pr.N2)
         x, xdot = pr.prescribed.state(0.0, u_block)
         x_prev, _ = pr.prescribed.state(-dt, u_block)
-        x, x_prev = pr.apply_dirichlet(x, 0.0), pr.apply_dirichlet(x_prev, -dt)
+        # the liquid's mesh: this problem's extension of the scaled tail (and of its rate; the
+        # extension is linear), not the recorded mesh scaled
+        x, x_prev = (pr.extend_mesh(pr.apply_dirichlet(y, t)) for y, t in ((x, 0.0), (x_prev, -dt)))
+        xdot = pr.extend_mesh(xdot)
         self.timings["initial_s"] = time.perf_counter() - t0
         return State(0.0, x, dt, 0, (-dt, x_prev), hist={"c0": 0.0, "xh": xdot})
 

@@ -183,3 +183,25 @@ def test_the_study_refuses_bad_arguments_before_it_runs(args, message, tmp_path,
     assert study(args + ["--runs", str(tmp_path / "runs"), "--out", str(tmp_path / "out")]) == 2
     assert message in capsys.readouterr().err
     assert not (tmp_path / "runs").exists() and not (tmp_path / "out").exists()
+
+
+def test_the_mesh_extension_reproduces_a_solved_mesh_and_is_linear_in_the_tail(recording):
+    """A recorded state already solves the mesh-motion equation: re-solving its liquid mesh
+    changes nothing. The equation's coefficients live on the reference mesh, so the extension
+    of three times the tail's displacement is three times the extension; a stiffer extension
+    moves the liquid's mesh, not the tail."""
+    from streamer.fsi_model import build_fsi_model
+
+    cyc = load_cycle(recording)
+    pr = build_fsi_model(load_scene("standard", FSI)).problem
+    s, x = 2 * pr.N2, cyc.states[3]
+    u_scale = np.abs(x[s:2 * s]).max()
+    np.testing.assert_allclose(pr.extend_mesh(x)[s:2 * s], x[s:2 * s], rtol=0, atol=1e-10 * u_scale)
+    z = x.copy()
+    z[s:2 * s] *= 3.0
+    np.testing.assert_allclose(pr.extend_mesh(z)[s:2 * s], 3.0 * x[s:2 * s], rtol=0, atol=3e-10 * u_scale)
+    stiff = build_fsi_model(load_scene("standard", FSI + ["numerics.fsi.mesh_stiffening=2"])).problem
+    y = stiff.extend_mesh(x)
+    tail = np.concatenate([pr.index(2, pr.solid_dofs), pr.index(3, pr.solid_dofs)])
+    np.testing.assert_array_equal(y[tail], x[tail])
+    assert np.abs(y[s:2 * s] - x[s:2 * s]).max() > 1e-3 * u_scale

@@ -2,7 +2,8 @@
 prescribed at a larger amplitude.
 
     python -m verification.prescribed_motion [--scales 0.5,1,2,3] [--end 0.06] [--replay-end 1.0]
-        [--source-end 0.25] [--dt 2e-4] [--fsi-h H] [--jobs 1] [--runs runs/prescribed] [--reuse DIR ...]
+        [--source-end 0.25] [--dt 2e-4] [--fsi-h H] [--mesh-motion-radius R] [--mesh-stiffening CHI]
+        [--jobs 1] [--runs runs/prescribed] [--reuse DIR ...]
         [--out lessons/verification/generated/prescribed_motion]
     python -m verification.prescribed_motion --render DIR   # rewrite the table and figure from the JSON
 
@@ -40,6 +41,11 @@ paper's levels, marked as an extrapolation when it lies beyond the runs. Writes
 ``prescribed_motion.json``, ``.md`` and ``.png``. ``--reuse DIR``: a finished run folder of the
 same scene (the mesh-motion study's ``q-R0.5mm-tol1e-05`` and its replay) serves instead of a new
 run. Each run is a separate single-threaded process; ``--jobs 2`` runs two scales at a time.
+
+``--mesh-motion-radius R`` and ``--mesh-stiffening CHI`` give the prescribed runs a mesh motion of
+their own (R = 0: the whole mesh; CHI = 2: the small elements at the tip stiffer), for swings that
+would tangle the source's; each run starts from its own extension of the scaled tail
+(:meth:`streamer.physics.fsi.FSIProblem.extend_mesh`).
 
 Assumption (documented): a scaled motion is the recorded displacement field times the scale,
 so a larger swing keeps the recorded shape and stretches the tail slightly (second order in
@@ -87,8 +93,25 @@ def source_sets(d: float, dt: float, end: float, h: float | None = None) -> list
     return radius_sets(RADIUS, d, dt, end, h, NEWTON_TOL)
 
 
-def _scale_tag(scale: float) -> str:
-    return f"x{scale:g}"
+def _scale_tag(scale: float, motion: list[str] | None = None) -> str:
+    """The folder suffix of a scale (and of the prescribed runs' own mesh-motion keys)."""
+    tag = f"x{scale:g}"
+    for k in motion or []:
+        name, _, value = k.partition("=")
+        tag += {"numerics.fsi.mesh_motion_radius": f"-R{1e3 * float(value):g}mm",
+                "numerics.fsi.mesh_stiffening": f"-chi{float(value):g}"}[name]
+    return tag
+
+
+def motion_keys(radius: float | None, stiffening: float | None) -> list[str]:
+    """The prescribed runs' own mesh motion (None: the source's R = 0.5 mm, the scene's stiffening):
+    a larger swing needs a mesh that moves further out and keeps the elements at the tip stiffer."""
+    out = []
+    if radius is not None:
+        out.append(f"numerics.fsi.mesh_motion_radius={radius:.6g}")
+    if stiffening is not None:
+        out.append(f"numerics.fsi.mesh_stiffening={stiffening:g}")
+    return out
 
 
 def _replay(fsi_folder: Path, folder: Path, d: float, dt: float, replay_end: float, extra: list[str],
@@ -118,16 +141,16 @@ def _tip(folder: Path, end: float, u0: float) -> dict:
 
 
 def _scale_row(scale: float, source: Path, d: float, u0: float, dt: float, end: float, replay_end: float | None,
-               runs: Path, reuse: list[Path], h: float | None = None) -> dict:
-    extra = prescribed_keys(source, scale)
-    folder, how = ensure_level(runs / f"prescribed-{_scale_tag(scale)}", SCENE,
+               runs: Path, reuse: list[Path], h: float | None = None, motion: list[str] | None = None) -> dict:
+    extra = prescribed_keys(source, scale) + list(motion or [])
+    folder, how = ensure_level(runs / f"prescribed-{_scale_tag(scale, motion)}", SCENE,
                                source_sets(d, dt, end, h) + extra, end, reuse)
     row = {"label": f"prescribed × {scale:g}", "scale": scale, "fsi": {"how": how, **_tip(folder, end, u0)},
            "defect": _defect(folder)}
     print(f"scale {scale:g}: {how} {folder}: A = {1e6 * row['fsi']['amplitude']:.4g} µm, "
           f"liquid defect {row['defect'].get('v', math.nan):.3g}", flush=True)
     if replay_end is not None:
-        row["replay"] = _replay(folder, runs / f"replay-{_scale_tag(scale)}", d, dt, replay_end, extra, reuse,
+        row["replay"] = _replay(folder, runs / f"replay-{_scale_tag(scale, motion)}", d, dt, replay_end, extra, reuse,
                                 row["label"], h)
     return row
 
@@ -160,7 +183,7 @@ def power_law(rows: list[dict], key: str, level: float) -> dict | None:
 
 def run(scales: list[float], dt: float = DEFAULT_DT, end: float = 0.06, replay_end: float | None = 1.0,
         source_end: float = 0.25, runs: Path = Path("runs/prescribed"), jobs: int = 1,
-        reuse: list[Path] | None = None, h: float | None = None) -> dict:
+        reuse: list[Path] | None = None, h: float | None = None, motion: list[str] | None = None) -> dict:
     """The study (module docstring); ``replay_end`` None: the flows only."""
     if not scales:
         raise StudyError("--scales '' is not allowed: expected at least one scale")
@@ -178,6 +201,10 @@ def run(scales: list[float], dt: float = DEFAULT_DT, end: float = 0.06, replay_e
         raise StudyError(f"--replay-end {replay_end!r} is not allowed: expected more than one step ({dt:g} s)")
     if jobs < 1:
         raise StudyError(f"--jobs {jobs!r} is not allowed: expected at least 1")
+    for k in motion or []:
+        name, _, value = k.partition("=")
+        if not (math.isfinite(float(value)) and float(value) >= 0):
+            raise StudyError(f"--{name.rpartition('.')[2].replace('_', '-')} {value} is not allowed: expected a value >= 0")
     if h is not None and not (math.isfinite(h) and h >= 0):
         raise StudyError(f"--fsi-h {h!r} is not allowed: expected a mesh size > 0 m, or 0 for the scene's own mesh")
     reuse = [Path(r) for r in reuse or []]
@@ -190,7 +217,7 @@ def run(scales: list[float], dt: float = DEFAULT_DT, end: float = 0.06, replay_e
     try:
         load_scene(SCENE, source_sets(d, dt, source_end, h))
         for s in scales:  # every scene is valid before the first run starts
-            load_scene(SCENE, source_sets(d, dt, end, h) + prescribed_keys(runs / "fsi", s))
+            load_scene(SCENE, source_sets(d, dt, end, h) + prescribed_keys(runs / "fsi", s) + list(motion or []))
     except SceneError as exc:
         raise StudyError(str(exc)) from exc
     runs.mkdir(parents=True, exist_ok=True)
@@ -200,7 +227,7 @@ def run(scales: list[float], dt: float = DEFAULT_DT, end: float = 0.06, replay_e
           flush=True)
     def one(s: float) -> dict:
         try:
-            return _scale_row(s, source, d, u0, dt, end, replay_end, runs, reuse, h)
+            return _scale_row(s, source, d, u0, dt, end, replay_end, runs, reuse, h, motion)
         except (subprocess.CalledProcessError, StudyError) as exc:  # one scale lost, not the study
             print(f"scale {s:g}: failed: {exc}", flush=True)
             return {"label": f"prescribed × {s:g}", "scale": s, "error": str(exc)}
@@ -214,7 +241,8 @@ def run(scales: list[float], dt: float = DEFAULT_DT, end: float = 0.06, replay_e
     rows = [r for r in out if isinstance(r, dict)]
     res = {"scene": SCENE, "head_diameter": d, "inlet_velocity": u0, "dt": dt, "end": end,
            "source_end": source_end, "replay_end": replay_end, "source": str(source),
-           "mesh_motion_radius": RADIUS, "newton_tol": NEWTON_TOL, "fsi_h": h, "reference": ref, "rows": rows}
+           "mesh_motion_radius": RADIUS, "newton_tol": NEWTON_TOL, "fsi_h": h, "prescribed_motion_keys": list(motion or []),
+           "reference": ref, "rows": rows}
     if replay_end is not None:
         res["paper_crossings"] = {k: {"level": v, **crossing(rows, k, v), "power_law": power_law(rows, k, v)}
                                   for k, v in PAPER.items()}
@@ -250,7 +278,9 @@ def _meshes(res: dict) -> str:
     h = res.get("fsi_h")
     fsi = ("the quick FSI mesh (40 µm on the surface)" if h is None else "the scene's own FSI mesh (20 µm)"
            if h == 0 else f"an FSI mesh of {1e6 * h:g} µm on the surface")
-    return fsi + ", the quick transport mesh"
+    motion = res.get("prescribed_motion_keys") or []
+    return fsi + ", the quick transport mesh" + ("; the prescribed runs with " + ", ".join(
+        f"`{k}`" for k in motion) if motion else "")
 
 
 def markdown(res: dict, command: str) -> str:
@@ -363,6 +393,10 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--no-replay", action="store_true", help="the flows only")
     ap.add_argument("--fsi-h", type=float, default=None,
                     help="FSI mesh size on the surface [m] (default: the quick 40 µm; 0: the scene's own 20 µm mesh)")
+    ap.add_argument("--mesh-motion-radius", type=float, default=None,
+                    help="the prescribed runs' mesh-motion radius [m] (default: the source's 0.5 mm; 0: the whole mesh)")
+    ap.add_argument("--mesh-stiffening", type=float, default=None,
+                    help="the prescribed runs' mesh-stiffening exponent (default: the scene's)")
     ap.add_argument("--jobs", type=int, default=1, help="runs at a time (each single-threaded)")
     ap.add_argument("--runs", type=Path, default=Path("runs/prescribed"))
     ap.add_argument("--reuse", type=Path, action="append", default=[], metavar="DIR",
@@ -376,7 +410,7 @@ def main(argv: list[str] | None = None) -> int:
             render(a.render, command)
             return 0
         res = run(_scales(a.scales), a.dt, a.end, None if a.no_replay else a.replay_end, a.source_end, a.runs,
-                  a.jobs, a.reuse, a.fsi_h)
+                  a.jobs, a.reuse, a.fsi_h, motion_keys(a.mesh_motion_radius, a.mesh_stiffening))
     except StudyError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2

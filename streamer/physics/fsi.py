@@ -916,6 +916,26 @@ class FSIProblem:
     def residual(self, x, t=None, hist=None):
         return self.residual_and_jacobian(x, t, hist, jacobian=False)[0]
 
+    def extend_mesh(self, x: np.ndarray) -> np.ndarray:
+        """``x`` with the fluid mesh's displacement re-solved from the mesh-motion equation for
+        the displacement it has on the solid and the outer boundary: the extension this
+        problem's mesh motion gives (its stiffening and radius), one linear solve, since the
+        equation's coefficients live on the reference mesh. A prescribed motion starts from it,
+        so that a scaled recording does not start from a scaled — possibly tangled — mesh."""
+        if not self.moving or self.fluid is None:
+            return np.array(x, dtype=float)
+        from scipy.sparse.linalg import splu
+
+        f = self.free
+        s = 2 * self.N2
+        node = (f - s) // 2
+        mesh = np.flatnonzero((f >= s) & (f < 2 * s) & ~np.isin(node, self.solid_dofs))
+        y = np.array(x, dtype=float)
+        R, J = self.residual_and_jacobian(y, None, None, jacobian=True)
+        A = J[mesh][:, mesh].tocsc()
+        y[f[mesh]] -= splu(A).solve(R[f[mesh]])
+        return y
+
     # ------------------------------------------------------------------ data
     def dirichlet_values(self, t: float | None) -> np.ndarray:
         """Block vector with the Dirichlet data at time ``t`` (``None``: steady, full inflow)."""
