@@ -360,7 +360,10 @@ def figure(res: dict, path: Path) -> Path:
     for ax in axes:
         ax.grid(alpha=0.3)
         ax.axhline(0, color="k", lw=0.5)
-    fig.suptitle(f"stage 4b: the recorded tail motion, prescribed at larger amplitudes ({_meshes(res)})", fontsize=9)
+    import textwrap
+
+    fig.suptitle("stage 4b: the recorded tail motion, prescribed at larger amplitudes\n"
+                 + "\n".join(textwrap.wrap(_meshes(res).replace("`", ""), 150)), fontsize=8)
     fig.savefig(path, dpi=110)
     plt.close(fig)
     return path
