@@ -205,3 +205,15 @@ def test_the_mesh_extension_reproduces_a_solved_mesh_and_is_linear_in_the_tail(r
     tail = np.concatenate([pr.index(2, pr.solid_dofs), pr.index(3, pr.solid_dofs)])
     np.testing.assert_array_equal(y[tail], x[tail])
     assert np.abs(y[s:2 * s] - x[s:2 * s]).max() > 1e-3 * u_scale
+
+
+def test_the_power_law_recovers_an_exact_one_and_marks_its_extrapolation():
+    from verification.prescribed_motion import power_law
+
+    rows = [{"scale": s, "fsi": {"speed_u0": 0.1 * s}, "replay": {"enh_tail": 2.0 * (0.1 * s) ** 1.5}}
+            for s in (1.0, 2.0, 4.0)] + [{"scale": 0.5, "error": "failed"}]
+    fit = power_law(rows, "enh_tail", 2.0)  # 2 (v)^1.5 = 2 at v = 1
+    assert fit["exponent"] == pytest.approx(1.5) and fit["speed_u0"] == pytest.approx(1.0)
+    assert fit["extrapolated"] and fit["largest_residual"] < 1e-12
+    assert not power_law(rows, "enh_tail", 0.1)["extrapolated"]  # 2 v^1.5 = 0.1 at v ≈ 0.14, inside
+    assert power_law(rows[:1], "enh_tail", 1.0) is None
