@@ -142,13 +142,14 @@ class PrescribedMotion:
         if not (np.isfinite(scale) and scale >= 0):
             raise ValueError(f"PrescribedMotion: scale = {scale!r} is not allowed: expected a factor >= 0")
         self.states, self.period, self.scale = states, float(period), float(scale)
-        self._idx: np.ndarray | None = None
+        #: the global indices whose values are prescribed (set by :meth:`bind`)
+        self.indices: np.ndarray | None = None
         self._coef: np.ndarray | None = None
 
     def bind(self, idx: np.ndarray) -> None:
         """Interpolate the recorded values at the global indices ``idx`` (the solid's velocities)."""
-        self._idx = np.asarray(idx, dtype=np.int64)
-        self._coef = np.fft.rfft(self.states[:, self._idx], axis=0) / self.states.shape[0]
+        self.indices = np.asarray(idx, dtype=np.int64)
+        self._coef = np.fft.rfft(self.states[:, self.indices], axis=0) / self.states.shape[0]
 
     def _interpolate(self, coef: np.ndarray, t: float, derivative: bool = False) -> np.ndarray:
         """The real trigonometric interpolant of the phases (rfft coefficients ``coef``) at t, or
@@ -164,17 +165,21 @@ class PrescribedMotion:
 
     def values(self, t: float) -> np.ndarray:
         """scale · V(t) [m s⁻¹] at the bound indices."""
+        if self._coef is None:
+            raise ValueError("PrescribedMotion.values: no indices bound yet (bind() them first)")
         return self.scale * self._interpolate(self._coef, t)
 
     def state(self, t: float, u_block: slice) -> tuple[np.ndarray, np.ndarray]:
         """The recorded state at t and its time derivative, interpolated, with the displacement
         block ``u_block`` and the bound velocities times the scale (the liquid as recorded): a
         start that the time scheme continues without a first-order step."""
+        if self.indices is None:
+            raise ValueError("PrescribedMotion.state: no indices bound yet (bind() them first)")
         coef = np.fft.rfft(self.states, axis=0) / self.states.shape[0]
         x, xdot = self._interpolate(coef, t), self._interpolate(coef, t, derivative=True)
         for y in (x, xdot):
             y[u_block] *= self.scale
-            y[self._idx] *= self.scale
+            y[self.indices] *= self.scale
         return x, xdot
 
 
