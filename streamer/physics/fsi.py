@@ -948,7 +948,7 @@ class FSIProblem:
         if self.inflow_dofs.size:
             g[self.inflow_dofs] = self.inlet.factor(t) * self.inflow_shape
         if self.prescribed is not None and t is not None:
-            g[self.prescribed._idx] = self.prescribed.values(t)
+            g[self.prescribed.indices] = self.prescribed.values(t)
         return g
 
     def apply_dirichlet(self, x: np.ndarray, t: float | None) -> np.ndarray:
