@@ -7,6 +7,7 @@ Composed from the scene's switches, like the other models:
 | flow = "steady",   structure = "elastic" | steady FSI (Turek–Hron FSI1)                      |
 | flow = "unsteady", structure = "rigid"   | unsteady Navier–Stokes on the fixed mesh (CFD3, ``rigid-unsteady``) |
 | flow = "unsteady", structure = "elastic" | monolithic ALE FSI in time (FSI2, FSI3, ``standard``) |
+| the same, tail_motion = "prescribed"     | ALE Navier–Stokes around a tail moved as recorded |
 | flow = "none",     structure = "elastic" | the tail alone: static (CSM1–2) or elastodynamics (CSM3) |
 
 An unsteady run starts from the steady flow past the rigid streamer (``numerics.fsi.start =
@@ -401,10 +402,9 @@ def build_fsi_model(scene: Scene) -> FSIModel:
     comps = [f"mesh:channel:{scene.geometry.tail_shape}"]
     if pr.fluid is not None:
         comps.append(f"flow:{p.flow}:navier-stokes" + (":ale" if pr.moving else ""))
-    if pr.prescribed is not None:
-        comps.append("solid:prescribed-motion")
-    elif pr.moving:
-        comps.append(f"solid:{scene.materials.biofilm_law}:"
+    if pr.moving:
+        comps.append("solid:prescribed-motion" if pr.prescribed is not None else
+                     f"solid:{scene.materials.biofilm_law}:"
                      + ("static" if p.flow == "steady" or p.dynamics == "steady" else "dynamic"))
         if pr.fluid is not None:
             comps.append("mesh-motion:harmonic-stiffened")

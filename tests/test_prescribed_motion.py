@@ -1,6 +1,7 @@
 """Stage 4b: the tail's recorded motion prescribed (physics.tail_motion = "prescribed"), coarse meshes."""
 
 import csv
+import json
 
 import numpy as np
 import pytest
@@ -109,6 +110,9 @@ def prescribed(recording, tmp_path_factory):
                      "--set", "physics.tail_motion=prescribed",
                      "--set", f'physics.tail_motion_source="{recording}"'] + _args(FSI + sets)) == 0
         runs[tag] = _rows(out)
+        if tag == "x1":
+            comps = json.loads((out / "summary.json").read_text())["components"]
+            runs["components"] = comps
     return runs
 
 
@@ -133,6 +137,12 @@ def test_the_tail_moves_as_the_recording_says_and_linearly_in_the_scale(recordin
     w_dt = 2 * np.pi / cyc.period * 2e-4
     assert np.abs(one["tip_uy"] - one["tip_uy"][0] - integral).max() <= w_dt**2 * scale
     assert np.ptp(one["tip_uy"]) > 0.1 * scale  # it does move
+
+
+def test_a_prescribed_run_names_what_it_solves(prescribed):
+    comps = prescribed["components"]
+    assert "solid:prescribed-motion" in comps and "mesh-motion:harmonic-stiffened" in comps
+    assert not any(c.startswith("solid:svk") for c in comps)
 
 
 def test_the_prescribed_tail_does_not_feel_its_stiffness(prescribed):
