@@ -379,10 +379,9 @@ def prescribed_cycle(scene: Scene):
         cycle = load_cycle(p.tail_motion_source)
     except SceneError as exc:
         raise SceneError(str(exc).replace("numerics.replay.source", "physics.tail_motion_source")) from exc
-    here = motion_definition(scene)
-    diff = [x for k in ("geometry", "mesh") for x in _differences(
-        (cycle.definition if k == "geometry" else cycle.definition.get("numerics", {})).get(k),
-        (here if k == "geometry" else here["numerics"]).get(k), f"{k}.")]
+    rec, here = cycle.definition, motion_definition(scene)
+    diff = (_differences(rec.get("geometry"), here["geometry"], "geometry.")
+            + _differences(rec.get("numerics", {}).get("mesh"), here["numerics"]["mesh"], "numerics.mesh."))
     if diff:
         raise SceneError(f"physics.tail_motion_source = {p.tail_motion_source!r}: the recording was made "
                          f"with another geometry or FSI mesh: {'; '.join(diff[:4])}"

@@ -64,9 +64,11 @@ from pathlib import Path
 
 import numpy as np
 
+from streamer.replay import REPORT_FILE
 from streamer.scene import SceneError, load_scene
 
 from .outputs import StudyError, command_line, write_study
+from .tables import format_or_dash
 from .stage4a_refinement import _series, analyse_level, ensure_level
 from .mesh_motion_radius import radius_sets, setting_keys
 from .tail_study import RECORD_WINDOW, replay_sets
@@ -93,25 +95,18 @@ def source_sets(d: float, dt: float, end: float, h: float | None = None) -> list
     return radius_sets(RADIUS, d, dt, end, h, NEWTON_TOL)
 
 
-def _scale_tag(scale: float, motion: list[str] | None = None) -> str:
-    """The folder suffix of a scale (and of the prescribed runs' own mesh-motion keys)."""
-    tag = f"x{scale:g}"
-    for k in motion or []:
-        name, _, value = k.partition("=")
-        tag += {"numerics.fsi.mesh_motion_radius": f"-R{1e3 * float(value):g}mm",
-                "numerics.fsi.mesh_stiffening": f"-chi{float(value):g}"}[name]
-    return tag
-
-
 def motion_keys(radius: float | None, stiffening: float | None) -> list[str]:
     """The prescribed runs' own mesh motion (None: the source's R = 0.5 mm, the scene's stiffening):
-    a larger swing needs a mesh that moves further out and keeps the elements at the tip stiffer."""
-    out = []
-    if radius is not None:
-        out.append(f"numerics.fsi.mesh_motion_radius={radius:.6g}")
-    if stiffening is not None:
-        out.append(f"numerics.fsi.mesh_stiffening={stiffening:g}")
-    return out
+    a larger swing needs a mesh that moves further out and keeps the elements at the tip stiffer.
+    Given after the source's keys, they override them."""
+    return (([] if radius is None else [f"numerics.fsi.mesh_motion_radius={radius:.6g}"])
+            + ([] if stiffening is None else [f"numerics.fsi.mesh_stiffening={stiffening:g}"]))
+
+
+def motion_tag(radius: float | None, stiffening: float | None) -> str:
+    """The folder suffix of :func:`motion_keys`."""
+    return (("" if radius is None else f"-R{1e3 * radius:g}mm")
+            + ("" if stiffening is None else f"-chi{stiffening:g}"))
 
 
 def _replay(fsi_folder: Path, folder: Path, d: float, dt: float, replay_end: float, extra: list[str],
@@ -127,7 +122,7 @@ def _replay(fsi_folder: Path, folder: Path, d: float, dt: float, replay_end: flo
 
 
 def _defect(folder: Path) -> dict:
-    p = Path(folder) / "cycle.json"
+    p = Path(folder) / REPORT_FILE
     return json.loads(p.read_text()).get("periodicity_defect", {}) if p.exists() else {}
 
 
@@ -141,17 +136,18 @@ def _tip(folder: Path, end: float, u0: float) -> dict:
 
 
 def _scale_row(scale: float, source: Path, d: float, u0: float, dt: float, end: float, replay_end: float | None,
-               runs: Path, reuse: list[Path], h: float | None = None, motion: list[str] | None = None) -> dict:
-    extra = prescribed_keys(source, scale) + list(motion or [])
-    folder, how = ensure_level(runs / f"prescribed-{_scale_tag(scale, motion)}", SCENE,
+               runs: Path, reuse: list[Path], h: float | None = None, radius: float | None = None,
+               stiffening: float | None = None) -> dict:
+    extra = prescribed_keys(source, scale) + motion_keys(radius, stiffening)
+    tag = f"x{scale:g}{motion_tag(radius, stiffening)}"
+    folder, how = ensure_level(runs / f"prescribed-{tag}", SCENE,
                                source_sets(d, dt, end, h) + extra, end, reuse)
     row = {"label": f"prescribed × {scale:g}", "scale": scale, "fsi": {"how": how, **_tip(folder, end, u0)},
            "defect": _defect(folder)}
     print(f"scale {scale:g}: {how} {folder}: A = {1e6 * row['fsi']['amplitude']:.4g} µm, "
           f"liquid defect {row['defect'].get('v', math.nan):.3g}", flush=True)
     if replay_end is not None:
-        row["replay"] = _replay(folder, runs / f"replay-{_scale_tag(scale, motion)}", d, dt, replay_end, extra, reuse,
-                                row["label"], h)
+        row["replay"] = _replay(folder, runs / f"replay-{tag}", d, dt, replay_end, extra, reuse, row["label"], h)
     return row
 
 
@@ -183,8 +179,10 @@ def power_law(rows: list[dict], key: str, level: float) -> dict | None:
 
 def run(scales: list[float], dt: float = DEFAULT_DT, end: float = 0.06, replay_end: float | None = 1.0,
         source_end: float = 0.25, runs: Path = Path("runs/prescribed"), jobs: int = 1,
-        reuse: list[Path] | None = None, h: float | None = None, motion: list[str] | None = None) -> dict:
-    """The study (module docstring); ``replay_end`` None: the flows only."""
+        reuse: list[Path] | None = None, h: float | None = None, radius: float | None = None,
+        stiffening: float | None = None) -> dict:
+    """The study (module docstring); ``replay_end`` None: the flows only; ``radius``,
+    ``stiffening``: the prescribed runs' own mesh motion (:func:`motion_keys`)."""
     if not scales:
         raise StudyError("--scales '' is not allowed: expected at least one scale")
     for s in scales:
@@ -201,10 +199,9 @@ def run(scales: list[float], dt: float = DEFAULT_DT, end: float = 0.06, replay_e
         raise StudyError(f"--replay-end {replay_end!r} is not allowed: expected more than one step ({dt:g} s)")
     if jobs < 1:
         raise StudyError(f"--jobs {jobs!r} is not allowed: expected at least 1")
-    for k in motion or []:
-        name, _, value = k.partition("=")
-        if not (math.isfinite(float(value)) and float(value) >= 0):
-            raise StudyError(f"--{name.rpartition('.')[2].replace('_', '-')} {value} is not allowed: expected a value >= 0")
+    for name, v in (("--mesh-motion-radius", radius), ("--mesh-stiffening", stiffening)):
+        if v is not None and not (math.isfinite(v) and v >= 0):
+            raise StudyError(f"{name} {v!r} is not allowed: expected a value >= 0")
     if h is not None and not (math.isfinite(h) and h >= 0):
         raise StudyError(f"--fsi-h {h!r} is not allowed: expected a mesh size > 0 m, or 0 for the scene's own mesh")
     reuse = [Path(r) for r in reuse or []]
@@ -217,7 +214,8 @@ def run(scales: list[float], dt: float = DEFAULT_DT, end: float = 0.06, replay_e
     try:
         load_scene(SCENE, source_sets(d, dt, source_end, h))
         for s in scales:  # every scene is valid before the first run starts
-            load_scene(SCENE, source_sets(d, dt, end, h) + prescribed_keys(runs / "fsi", s) + list(motion or []))
+            load_scene(SCENE, source_sets(d, dt, end, h) + prescribed_keys(runs / "fsi", s)
+                       + motion_keys(radius, stiffening))
     except SceneError as exc:
         raise StudyError(str(exc)) from exc
     runs.mkdir(parents=True, exist_ok=True)
@@ -225,23 +223,25 @@ def run(scales: list[float], dt: float = DEFAULT_DT, end: float = 0.06, replay_e
     ref = {"label": "FSI", "fsi": {"how": how, **_tip(source, source_end, u0)}, "defect": _defect(source)}
     print(f"FSI {how} {source}: f = {ref['fsi']['frequency']:.5g} Hz, A = {1e6 * ref['fsi']['amplitude']:.4g} µm",
           flush=True)
-    def one(s: float) -> dict:
+
+    def scale_row(s: float) -> dict:
         try:
-            return _scale_row(s, source, d, u0, dt, end, replay_end, runs, reuse, h, motion)
+            return _scale_row(s, source, d, u0, dt, end, replay_end, runs, reuse, h, radius, stiffening)
         except (subprocess.CalledProcessError, StudyError) as exc:  # one scale lost, not the study
             print(f"scale {s:g}: failed: {exc}", flush=True)
             return {"label": f"prescribed × {s:g}", "scale": s, "error": str(exc)}
 
-    jobs_list = [lambda s=s: one(s) for s in scales]
-    if replay_end is not None:
-        jobs_list.insert(0, lambda: ref.update(replay=_replay(source, runs / "replay-fsi", d, dt, replay_end, [],
-                                                              reuse, "FSI", h)))
+    def fsi_replay() -> None:
+        ref["replay"] = _replay(source, runs / "replay-fsi", d, dt, replay_end, [], reuse, "FSI", h)
+
     with ThreadPoolExecutor(max_workers=jobs) as pool:
-        out = list(pool.map(lambda f: f(), jobs_list))
-    rows = [r for r in out if isinstance(r, dict)]
+        pending = pool.submit(fsi_replay) if replay_end is not None else None
+        rows = list(pool.map(scale_row, scales))
+        if pending is not None:
+            pending.result()
     res = {"scene": SCENE, "head_diameter": d, "inlet_velocity": u0, "dt": dt, "end": end,
            "source_end": source_end, "replay_end": replay_end, "source": str(source),
-           "mesh_motion_radius": RADIUS, "newton_tol": NEWTON_TOL, "fsi_h": h, "prescribed_motion_keys": list(motion or []),
+           "mesh_motion_radius": RADIUS, "newton_tol": NEWTON_TOL, "fsi_h": h, "prescribed_motion_keys": motion_keys(radius, stiffening),
            "reference": ref, "rows": rows}
     if replay_end is not None:
         res["paper_crossings"] = {k: {"level": v, **crossing(rows, k, v), "power_law": power_law(rows, k, v)}
@@ -252,14 +252,10 @@ def run(scales: list[float], dt: float = DEFAULT_DT, end: float = 0.06, replay_e
             if pl and f:  # that speed at the recorded frequency: the amplitude, and against the FSI
                 pl["amplitude_d"] = pl["speed_u0"] * u0 / (2 * math.pi * f * d)
                 pl["times_fsi_speed"] = pl["speed_u0"] / v_fsi if v_fsi else None
-        one = next((r for r in rows if r["scale"] == 1.0 and r.get("replay")), None)
-        if one is not None and ref.get("replay"):
-            res["check"] = {k: one["replay"][k] - ref["replay"][k] for k in ("enh_mean", "enh_tail", "Sh_mean_0")}
+        unit = next((r for r in rows if r["scale"] == 1.0 and r.get("replay")), None)
+        if unit is not None and ref.get("replay"):
+            res["check"] = {k: unit["replay"][k] - ref["replay"][k] for k in ("enh_mean", "enh_tail", "Sh_mean_0")}
     return res
-
-
-def _f(v, fmt: str) -> str:
-    return "—" if v is None or (isinstance(v, float) and not math.isfinite(v)) else format(v, fmt)
 
 
 def _cells(r: dict, d: float) -> list[str]:
@@ -267,10 +263,10 @@ def _cells(r: dict, d: float) -> list[str]:
         return [r["label"], "failed: see the JSON"] + ["—"] * 9
     t, p, df = r["fsi"], r.get("replay") or {}, r.get("defect") or {}
     near = p.get("near_tip")
-    return [r["label"], _f(1e6 * t["amplitude"], ".1f"), _f(t["amplitude"] / d, ".3f"), _f(t["frequency"], ".1f"),
-            _f(t["speed_u0"], ".3f"), _f(1e6 * t["mean_ux"], ".2f"),
-            _f(None if "v" not in df else 100 * df["v"], ".2f"),
-            _f(p.get("enh_mean"), "+.2f"), _f(p.get("enh_mean_max"), "+.2f"), _f(p.get("enh_tail"), "+.2f"),
+    return [r["label"], format_or_dash(1e6 * t["amplitude"], ".1f"), format_or_dash(t["amplitude"] / d, ".3f"), format_or_dash(t["frequency"], ".1f"),
+            format_or_dash(t["speed_u0"], ".3f"), format_or_dash(1e6 * t["mean_ux"], ".2f"),
+            format_or_dash(None if "v" not in df else 100 * df["v"], ".2f"),
+            format_or_dash(p.get("enh_mean"), "+.2f"), format_or_dash(p.get("enh_mean_max"), "+.2f"), format_or_dash(p.get("enh_tail"), "+.2f"),
             "—" if near is None else f"{near:+.0f}"]
 
 
@@ -413,7 +409,7 @@ def main(argv: list[str] | None = None) -> int:
             render(a.render, command)
             return 0
         res = run(_scales(a.scales), a.dt, a.end, None if a.no_replay else a.replay_end, a.source_end, a.runs,
-                  a.jobs, a.reuse, a.fsi_h, motion_keys(a.mesh_motion_radius, a.mesh_stiffening))
+                  a.jobs, a.reuse, a.fsi_h, a.mesh_motion_radius, a.mesh_stiffening)
     except StudyError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2

@@ -65,6 +65,11 @@ def _parse_cell(v: str | None) -> Any:
         return v
 
 
+def format_or_dash(v: Any, fmt: str) -> str:
+    """``format(v, fmt)``, or "—" for a missing (None) or non-finite value."""
+    return "—" if v is None or (isinstance(v, float) and not math.isfinite(v)) else format(v, fmt)
+
+
 def format_cell(v: Any, sig: int = 3, large: float = 1e4) -> str:
     """A value for a Markdown table cell: ``sig`` significant digits, scientific notation
     outside [1e-3, ``large``), "—" for missing or non-finite values, yes/no for booleans."""

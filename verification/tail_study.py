@@ -57,6 +57,7 @@ from streamer.scene import SceneError, load_scene
 
 from .outputs import StudyError, command_line, write_study
 from .stage4a_refinement import QUICK_H, _series, analyse_level, ensure_level, level_sets
+from .tables import format_or_dash
 from .time_scheme_study import scheme_sets
 
 DEFAULT_OUT = Path("lessons/verification/generated/tail_study")
@@ -242,10 +243,6 @@ def run(variants: list[str], dt: float = DEFAULT_DT, end: float = 0.25, replay_e
             "replay_end": replay_end, "scheme": "generalized-alpha", "rho_inf": RHO_INF, "rows": rows}
 
 
-def _f(v, fmt: str) -> str:
-    return "—" if v is None or (isinstance(v, float) and not math.isfinite(v)) else format(v, fmt)
-
-
 def static_misfit(st: dict) -> tuple[float | None, bool]:
     """The geometry study's rule on one variant's static facts: the misfit (relative distance to
     Sh̄₀ = 25.7 plus to the 13–14 plateau, :func:`verification.geometry_study.misfit`, here from the
@@ -293,9 +290,9 @@ def markdown(res: dict, command: str) -> str:
     for r in rows:
         t, st = r["fsi"], r.get("static") or {}
         lines.append("| " + " | ".join([
-            r["variant"], f"{r['tail_length_d']:.2f}", f"{r['root_width_d']:.2f}", _f(st.get("Sh_mean"), ".2f"),
-            _f(st.get("Sh_plateau"), ".2f"), _misfit_cell(st), f"{1e3 * r.get('dt', res['dt']):g}",
-            _f(t["frequency"], ".1f"), _f(1e6 * t["amplitude"], ".1f"), _f(r["tip_speed_u0"], ".3f")]) + " |")
+            r["variant"], f"{r['tail_length_d']:.2f}", f"{r['root_width_d']:.2f}", format_or_dash(st.get("Sh_mean"), ".2f"),
+            format_or_dash(st.get("Sh_plateau"), ".2f"), _misfit_cell(st), f"{1e3 * r.get('dt', res['dt']):g}",
+            format_or_dash(t["frequency"], ".1f"), format_or_dash(1e6 * t["amplitude"], ".1f"), format_or_dash(r["tip_speed_u0"], ".3f")]) + " |")
     if any(r.get("replay") for r in rows):
         lines += ["", f"**The enhancement** (the substrate replayed from the static state for "
                   f"{res['replay_end']:g} s on the "

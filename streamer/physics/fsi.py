@@ -145,6 +145,7 @@ class PrescribedMotion:
         #: the global indices whose values are prescribed (set by :meth:`bind`)
         self.indices: np.ndarray | None = None
         self._coef: np.ndarray | None = None
+        self._states_coef: np.ndarray | None = None  # of every unknown (state), computed once
 
     def bind(self, idx: np.ndarray) -> None:
         """Interpolate the recorded values at the global indices ``idx`` (the solid's velocities)."""
@@ -175,7 +176,9 @@ class PrescribedMotion:
         start that the time scheme continues without a first-order step."""
         if self.indices is None:
             raise ValueError("PrescribedMotion.state: no indices bound yet (bind() them first)")
-        coef = np.fft.rfft(self.states, axis=0) / self.states.shape[0]
+        if self._states_coef is None:
+            self._states_coef = np.fft.rfft(self.states, axis=0) / self.states.shape[0]
+        coef = self._states_coef
         x, xdot = self._interpolate(coef, t), self._interpolate(coef, t, derivative=True)
         for y in (x, xdot):
             y[u_block] *= self.scale
@@ -637,6 +640,7 @@ class FSIProblem:
         self.solid_dofs = solid_dofs
         self._build_pattern()
         self._outlet_matrix = None  # (with _outlet_pos, _outlet_vals: _build_outlet_term)
+        self._mesh_block = None  # (rows, LU) of the mesh-motion equation (extend_mesh)
         if fluid is not None and outlet == "do-nothing" and len(bnd.get("outlet", [])):
             self._build_outlet_term(bnd["outlet"], intorder)
         self.timings = {"setup": time.perf_counter() - t0, "assembly": 0.0, "residual": 0.0,
@@ -924,21 +928,22 @@ class FSIProblem:
     def extend_mesh(self, x: np.ndarray) -> np.ndarray:
         """``x`` with the fluid mesh's displacement re-solved from the mesh-motion equation for
         the displacement it has on the solid and the outer boundary: the extension this
-        problem's mesh motion gives (its stiffening and radius), one linear solve, since the
-        equation's coefficients live on the reference mesh. A prescribed motion starts from it,
+        problem's mesh motion gives (its stiffening and radius): one linear solve, with the block
+        factorised once per problem, since the equation's coefficients live on the reference mesh. A prescribed motion starts from it,
         so that a scaled recording does not start from a scaled — possibly tangled — mesh."""
         if not self.moving or self.fluid is None:
             return np.array(x, dtype=float)
         from scipy.sparse.linalg import splu
 
-        f = self.free
-        s = 2 * self.N2
-        node = (f - s) // 2
-        mesh = np.flatnonzero((f >= s) & (f < 2 * s) & ~np.isin(node, self.solid_dofs))
         y = np.array(x, dtype=float)
-        R, J = self.residual_and_jacobian(y, None, None, jacobian=True)
-        A = J[mesh][:, mesh].tocsc()
-        y[f[mesh]] -= splu(A).solve(R[f[mesh]])
+        if self._mesh_block is None:  # the rows and factorised block, the same for every state
+            f, s = self.free, 2 * self.N2
+            rows = f[np.flatnonzero((f >= s) & (f < 2 * s) & ~np.isin((f - s) // 2, self.solid_dofs))]
+            J = self.residual_and_jacobian(y, None, None, jacobian=True)[1]
+            at = np.searchsorted(f, rows)
+            self._mesh_block = (rows, splu(J[at][:, at].tocsc()))
+        rows, lu = self._mesh_block
+        y[rows] -= lu.solve(self.residual(y)[rows])
         return y
 
     # ------------------------------------------------------------------ data
