@@ -72,6 +72,8 @@ REPORT_FILE = "cycle.json"
 #: the keys of a prescribed tail motion (part of a recording's definition only when prescribed,
 #: so that recordings made before they existed keep their fingerprints)
 _PRESCRIBED = ("tail_motion", "tail_motion_source", "tail_motion_scale")
+#: ... and the frequency scale only when it is not 1 (recordings made before it keep theirs too)
+_FREQUENCY_SCALE = "tail_motion_frequency_scale"
 
 
 def motion_definition(scene: Scene) -> dict:
@@ -89,10 +91,13 @@ def motion_definition(scene: Scene) -> dict:
     time_keys = {"dt": n["time"]["dt"], "scheme": n["time"]["scheme"]}
     if n["time"]["scheme"] == "generalized-alpha":
         time_keys["rho_inf"] = n["time"]["rho_inf"]
+    physics = {k: d["physics"][k] for k in ("flow", "structure")
+               + (_PRESCRIBED if d["physics"].get("tail_motion") == "prescribed" else ())}
+    if d["physics"].get(_FREQUENCY_SCALE, 1.0) != 1.0:
+        physics[_FREQUENCY_SCALE] = d["physics"][_FREQUENCY_SCALE]
     return {
         "geometry": d["geometry"],
-        "physics": {k: d["physics"][k] for k in ("flow", "structure")
-                    + (_PRESCRIBED if d["physics"].get("tail_motion") == "prescribed" else ())},
+        "physics": physics,
         "boundaries": {k: v for k, v in d["boundaries"].items() if k != "surface"},
         "materials": {k: d["materials"][k] for k in ("fluid", "biofilm") if k in d["materials"]},
         "numerics": {"mesh": n["mesh"], "fsi": fsi, "linear_solver": n["linear_solver"],

@@ -111,6 +111,12 @@ SCHEMA: dict[str, Any] = {
                                  doc="tail_motion = 'prescribed': the recorded velocity and "
                                  "displacement times this factor (1: the recorded motion; 0: the "
                                  "tail held straight, at rest)"),
+        "tail_motion_frequency_scale": Key("float", 1.0, minimum=0.0, exclusive=True, unit="-",
+                                           doc="tail_motion = 'prescribed': the recorded motion "
+                                           "this many times faster (its period divided by it, "
+                                           "its displacement kept; the velocity times "
+                                           "tail_motion_scale times this factor). Set "
+                                           "numerics.time.dt to keep the steps per period"),
     },
     "boundaries": {
         "inlet": {
@@ -277,7 +283,8 @@ KEYS_ADDED_LATER = {("boundaries", "outlet"): "traction-free",
                     ("numerics", "fsi", "predictor"): "polynomial",
                     ("physics", "tail_motion"): "fsi",
                     ("physics", "tail_motion_source"): "",
-                    ("physics", "tail_motion_scale"): 1.0}
+                    ("physics", "tail_motion_scale"): 1.0,
+                    ("physics", "tail_motion_frequency_scale"): 1.0}
 
 
 def with_later_keys(record: dict) -> dict:
@@ -305,6 +312,7 @@ class Physics:
     tail_motion: str = "fsi"
     tail_motion_source: str = ""
     tail_motion_scale: float = 1.0
+    tail_motion_frequency_scale: float = 1.0
 
 
 @dataclass(frozen=True)
@@ -550,7 +558,8 @@ def _cross_checks(d: dict) -> None:
                              "'prescribed': expected the folder of an FSI run recorded with "
                              "numerics.replay.record_window > 0")
     else:
-        for k, default in (("tail_motion_source", ""), ("tail_motion_scale", 1.0)):
+        for k, default in (("tail_motion_source", ""), ("tail_motion_scale", 1.0),
+                           ("tail_motion_frequency_scale", 1.0)):
             if p[k] != default:
                 raise SceneError(f"physics.{k} = {p[k]!r} is not allowed with tail_motion = "
                                  f"{p['tail_motion']!r}: it is read only with tail_motion = 'prescribed'")

@@ -12,7 +12,7 @@ import itertools
 
 import numpy as np
 
-__all__ = ["envelope", "growth_rate", "onset_time", "periodic_stats"]
+__all__ = ["envelope", "growth_rate", "onset_time", "period_mean", "periodic_stats", "settling_time"]
 
 
 def _maxima(t: np.ndarray, y: np.ndarray, prominence: float) -> tuple[np.ndarray, np.ndarray]:
@@ -111,6 +111,53 @@ def onset_time(t, y, reference: float, amplitude: float, fraction: float = 0.1) 
         return float("nan")
     hit = np.nonzero(dev > fraction * amplitude)[0]
     return float(t[hit[0]]) if hit.size else float("nan")
+
+
+def period_mean(t, y, period: float) -> tuple[np.ndarray, np.ndarray]:
+    """The mean of ``y`` over one ``period`` [s] centred on each sample that has a whole period
+    around it: (1/T) ∫_{t−T/2}^{t+T/2} y, by the trapezoidal rule on the samples and linear
+    interpolation at the window's ends. Returns ``(t_centre, mean)``, empty when the record is
+    shorter than a period."""
+    t = np.asarray(t, dtype=float)
+    y = np.asarray(y, dtype=float)
+    if not (np.isfinite(period) and period > 0):
+        raise ValueError(f"period_mean: period = {period!r} is not allowed: expected a time > 0 s")
+    if t.size < 2 or t[-1] - t[0] < period:
+        return np.empty(0), np.empty(0)
+    integral = np.concatenate([[0.0], np.cumsum(0.5 * (y[1:] + y[:-1]) * np.diff(t))])
+    centre = t[(t >= t[0] + period / 2 - 1e-12 * period) & (t <= t[-1] - period / 2 + 1e-12 * period)]
+    ends = np.interp(centre + period / 2, t, integral) - np.interp(centre - period / 2, t, integral)
+    return centre, ends / period
+
+
+def settling_time(t, y, period: float, fraction: float = 0.1, stretch: float = 0.25) -> float | None:
+    """When ``y`` has settled: the first time after which its one-period mean
+    (:func:`period_mean`) stays within ``fraction`` of its whole rise, |ȳ(s) − ȳ_end| ≤
+    fraction · |ȳ_end − y(t₀)| for every later s, ȳ_end the mean over the record's last period.
+    A settling measured against the record's own end, so it means something only when ȳ then
+    stays put for a while: None unless it has for at least ``stretch`` of the record (a ramp,
+    within 10 % of its end only over the last 10 %, has not settled). None too when the record
+    holds less than two periods or has no rise. Linear interpolation between samples."""
+    if not (0 < fraction < 1):
+        raise ValueError(f"settling_time: fraction = {fraction!r} is not allowed: expected 0 < fraction < 1")
+    if not (0 < stretch < 1):
+        raise ValueError(f"settling_time: stretch = {stretch!r} is not allowed: expected 0 < stretch < 1")
+    t = np.asarray(t, dtype=float)
+    y = np.asarray(y, dtype=float)
+    tc, m = period_mean(t, y, period)
+    if tc.size < 2 or t[-1] - t[0] < 2 * period:
+        return None
+    rise = m[-1] - y[0]
+    if not (abs(rise) > 1e-12 * float(np.max(np.abs(y)))):  # beyond round-off
+        return None
+    off = np.abs(m - m[-1]) - fraction * abs(rise)  # ≤ 0: settled
+    out = np.nonzero(off > 0)[0]
+    if out.size == 0:
+        ts = float(tc[0])
+    else:
+        i = int(out[-1])  # the last sample outside; the crossing lies between it and the next
+        ts = float(tc[i] + (tc[i + 1] - tc[i]) * off[i] / (off[i] - off[i + 1]))
+    return ts if t[-1] - ts >= stretch * (t[-1] - t[0]) else None
 
 
 def envelope(t, y, rel_prominence: float = 0.2) -> tuple[np.ndarray, np.ndarray]:

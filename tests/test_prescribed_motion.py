@@ -49,6 +49,37 @@ def test_the_trigonometric_interpolant_is_exact_for_a_resolved_harmonic_and_its_
         np.testing.assert_allclose(ydot, 2.5 * xdot(t), rtol=0, atol=1e-9 * w)
 
 
+def test_a_frequency_scale_plays_the_recording_faster_at_the_same_displacement():
+    """φ = 3: the displacement block is scale · x(φ t), the bound velocities scale · φ · x(φ t),
+    and the state's rate is their time derivative (one more φ): the imposed velocity is the
+    rate of the imposed displacement at any φ."""
+    T, n, phi, scale = 2e-3, 9, 3.0, 1.5
+    w = 2 * np.pi / T
+
+    def x(t):
+        return np.array([np.sin(w * t), 0.3 + np.cos(w * t), np.sin(w * t) - 0.2 * np.cos(2 * w * t)])
+
+    def xdot(t):
+        return np.array([w * np.cos(w * t), -w * np.sin(w * t), w * np.cos(w * t) + 0.4 * w * np.sin(2 * w * t)])
+
+    pm = PrescribedMotion(np.array([x(T * k / n) for k in range(n)]), T, scale=scale, frequency_scale=phi)
+    assert pm.period == pytest.approx(T / phi)
+    pm.bind(np.array([2]))
+    for t in (0.0, 0.21 * T, 1.3 * T):
+        np.testing.assert_allclose(pm.values(t), scale * phi * x(phi * t)[[2]], rtol=0, atol=1e-11)
+        y, ydot = pm.state(t, u_block=slice(0, 1))
+        np.testing.assert_allclose(y, [scale * x(phi * t)[0], x(phi * t)[1], scale * phi * x(phi * t)[2]],
+                                   rtol=0, atol=1e-11)
+        np.testing.assert_allclose(ydot, [scale * phi * xdot(phi * t)[0], phi * xdot(phi * t)[1],
+                                          scale * phi**2 * xdot(phi * t)[2]], rtol=0, atol=1e-9 * phi**2 * w)
+
+
+@pytest.mark.parametrize("phi", [0.0, -2.0, np.nan, np.inf])
+def test_a_bad_frequency_scale_is_refused(phi):
+    with pytest.raises(ValueError, match="frequency_scale"):
+        PrescribedMotion(np.zeros((4, 3)), 1.0, 1.0, frequency_scale=phi)
+
+
 @pytest.mark.parametrize("states, period, scale, what", [
     (np.zeros(5), 1.0, 1.0, "shape"), (np.zeros((2, 3)), 1.0, 1.0, "shape"),
     (np.zeros((4, 3)), 0.0, 1.0, "period"), (np.zeros((4, 3)), 1.0, -1.0, "scale"),
@@ -65,6 +96,9 @@ def test_a_bad_prescribed_motion_is_refused(states, period, scale, what):
     ("standard", ['physics.tail_motion_source="x"'], "read only with tail_motion = 'prescribed'"),
     ("standard", ["physics.tail_motion=prescribed", 'physics.tail_motion_source="x"',
                   "physics.tail_motion_scale=-1"], "tail_motion_scale"),
+    ("standard", ["physics.tail_motion_frequency_scale=2"], "read only with tail_motion = 'prescribed'"),
+    ("standard", ["physics.tail_motion=prescribed", 'physics.tail_motion_source="x"',
+                  "physics.tail_motion_frequency_scale=0"], "tail_motion_frequency_scale"),
     ("rigid-unsteady", ["physics.tail_motion=prescribed", 'physics.tail_motion_source="x"'],
      "expected flow = 'unsteady' and structure = 'elastic'"),
     ("static", ["physics.tail_motion=prescribed", 'physics.tail_motion_source="x"'],
@@ -81,11 +115,15 @@ def test_the_prescribed_keys_define_a_recording_only_when_the_motion_is_prescrib
     assert "tail_motion" not in motion_definition(plain)["physics"]
     assert "tail_motion" not in plain.identity_dict()["physics"]
 
-    def fp(scale):
+    def fp(scale, extra=()):
         return _fingerprint(motion_definition(load_scene("standard", [
-            "physics.tail_motion=prescribed", 'physics.tail_motion_source="/r"', f"physics.tail_motion_scale={scale}"])))
+            "physics.tail_motion=prescribed", 'physics.tail_motion_source="/r"', f"physics.tail_motion_scale={scale}",
+            *extra])))
 
     assert fp(1) != _fingerprint(motion_definition(plain)) and fp(1) != fp(2)
+    # the frequency scale, added later still, enters only when it is not 1
+    assert fp(1, ["physics.tail_motion_frequency_scale=1"]) == fp(1)
+    assert fp(1, ["physics.tail_motion_frequency_scale=2"]) != fp(1)
 
 
 # ---------------------------------------------------------------------- runs (coarse mesh)
@@ -104,9 +142,11 @@ def prescribed(recording, tmp_path_factory):
     """2 ms of the recorded motion at scales 1 and 2, and at scale 1 with another Young's modulus."""
     runs = {}
     for tag, sets in {"x1": [], "x2": ["physics.tail_motion_scale=2"],
-                      "x1-E1000": ["materials.biofilm.youngs_modulus=1000"]}.items():
+                      "x1-E1000": ["materials.biofilm.youngs_modulus=1000"],
+                      "f2": ["physics.tail_motion_frequency_scale=2", "numerics.time.dt=1e-4"]}.items():
         out = tmp_path_factory.mktemp("prescribed") / tag
-        assert main(["run", "standard", "--quiet", "--out", str(out), "--set", "numerics.time.end=0.002",
+        end = 0.001 if tag == "f2" else 0.002
+        assert main(["run", "standard", "--quiet", "--out", str(out), "--set", f"numerics.time.end={end:g}",
                      "--set", "physics.tail_motion=prescribed",
                      "--set", f'physics.tail_motion_source="{recording}"'] + _args(FSI + sets)) == 0
         runs[tag] = _rows(out)
@@ -137,6 +177,19 @@ def test_the_tail_moves_as_the_recording_says_and_linearly_in_the_scale(recordin
     w_dt = 2 * np.pi / cyc.period * 2e-4
     assert np.abs(one["tip_uy"] - one["tip_uy"][0] - integral).max() <= w_dt**2 * scale
     assert np.ptp(one["tip_uy"]) > 0.1 * scale  # it does move
+
+
+def test_twice_the_frequency_at_half_the_step_is_the_same_sequence_of_tail_states(prescribed):
+    """φ = 2 with Δt / 2: step k imposes 2 · V at the recording's phase k · 2Δt, the x1 run's step
+    k; the solid's kinematic update is in Δt · v, so its displacement repeats the x1 run's to
+    round-off, in half the time."""
+    one, fast = prescribed["x1"], prescribed["f2"]
+    k = fast["t"].size
+    assert k == 11 and one["t"].size >= k
+    np.testing.assert_allclose(fast["t"], 0.5 * one["t"][:k], rtol=0, atol=1e-12)
+    np.testing.assert_allclose(fast["tip_vy"], 2 * one["tip_vy"][:k], rtol=1e-10, atol=1e-12)
+    scale = np.abs(one["tip_uy"]).max()
+    np.testing.assert_allclose(fast["tip_uy"], one["tip_uy"][:k], rtol=0, atol=1e-9 * scale)
 
 
 def test_a_prescribed_run_names_what_it_solves(prescribed):
@@ -227,3 +280,25 @@ def test_the_power_law_recovers_an_exact_one_and_marks_its_extrapolation():
     assert fit["extrapolated"] and fit["largest_residual"] < 1e-12
     assert not power_law(rows, "enh_tail", 0.1)["extrapolated"]  # 2 v^1.5 = 0.1 at v ≈ 0.14, inside
     assert power_law(rows[:1], "enh_tail", 1.0) is None
+
+
+def test_the_study_splits_its_rows_into_wider_and_faster_families():
+    """The × 1 row belongs to both; a row from before the frequency key is of the recorded frequency."""
+    from verification.prescribed_motion import family
+
+    rows = [{"scale": 1.0}, {"scale": 2.0, "frequency_scale": 1.0}, {"scale": 1.0, "frequency_scale": 4.0},
+            {"scale": 3.0}, {"label": "FSI"}]
+    assert [r["scale"] for r in family(rows, "amplitude")] == [1.0, 2.0, 3.0]
+    assert [r.get("frequency_scale", 1.0) for r in family(rows, "frequency")] == [1.0, 4.0]
+    with pytest.raises(ValueError, match="kind"):
+        family(rows, "speed")
+
+
+@pytest.mark.parametrize("args, message", [
+    (["--frequency-scales", "0"], "factors > 0"), (["--frequency-scales", "x"], "--frequency-scales")])
+def test_the_study_refuses_bad_frequency_scales_before_it_runs(args, message, tmp_path, capsys):
+    from verification.prescribed_motion import main as study
+
+    assert study(args + ["--runs", str(tmp_path / "runs"), "--out", str(tmp_path / "out")]) == 2
+    assert message in capsys.readouterr().err
+    assert not (tmp_path / "runs").exists() and not (tmp_path / "out").exists()

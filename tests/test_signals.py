@@ -1,6 +1,7 @@
 """Mean, amplitude and frequency of periodic signals (Turek–Hron's definitions)."""
 
 import numpy as np
+import pytest
 
 from streamer.signals import envelope, growth_rate, onset_time, periodic_stats
 
@@ -87,3 +88,43 @@ def test_envelope_of_a_steady_signal_is_empty():
     t = np.linspace(0.0, 1.0, 101)
     tc, amp = envelope(t, np.full_like(t, 3.0))
     assert tc.size == 0 and amp.size == 0 and np.isnan(growth_rate(t, np.full_like(t, 3.0)))
+
+
+# ---------------------------------------------------------------------- settling (the plateau time)
+def _rise(n, A, B, tau, T, end, phase=0.3):
+    t = np.linspace(0.0, end, int(round(end / (T / n))) + 1)
+    return t, A * (1 - np.exp(-t / tau)) + B * np.sin(2 * np.pi * t / T + phase)
+
+
+@pytest.mark.parametrize("n", [10, 20, 40])
+def test_the_settling_time_of_an_exponential_rise_under_an_oscillation(n):
+    """y = A(1 − e^(−t/τ)) + B sin(2πt/T + φ): its one-period mean is A − A k e^(−t/τ), k =
+    (2τ/T) sinh(T/2τ), the oscillation dropping out; it comes within 10 % of its rise from y(0)
+    to the last period's mean at a time known in closed form. The trapezoidal mean (error
+    Δt²/12 · |ȳ''|) and the linear crossing (Δt²/8 · |ȳ''|) put it off by about Δt²/(5τ): the
+    test allows Δt²/τ."""
+    from streamer.signals import settling_time
+
+    A, B, tau, T, end, f = 2.0, 0.3, 0.15, 5e-3, 1.0, 0.1
+    t, y = _rise(n, A=A, B=B, tau=tau, T=T, end=end)
+    k = (2 * tau / T) * np.sinh(T / (2 * tau))
+    last = A - A * k * np.exp(-(end - T / 2) / tau)
+    exact = -tau * np.log(np.exp(-(end - T / 2) / tau) + f * (last - y[0]) / (A * k))
+    assert settling_time(t, y, T, f) == pytest.approx(exact, abs=(T / n) ** 2 / tau)
+
+
+def test_a_record_that_has_not_settled_says_so():
+    from streamer.signals import settling_time
+
+    T = 5e-3
+    t = np.linspace(0.0, 0.2, 2001)
+    assert settling_time(t, t.copy(), T) is None  # a ramp: within 10 % of its end over its last 10 % only
+    assert settling_time(t, t.copy(), T, stretch=0.05) == pytest.approx(0.9 * (0.2 - T / 2) + 0.1 * 0.0, rel=1e-9)
+    assert settling_time(t, np.ones_like(t), T) is None  # no rise
+    assert settling_time(t[:15], t[:15], T) is None  # shorter than two periods
+    with pytest.raises(ValueError, match="fraction"):
+        settling_time(t, t, T, fraction=1.5)
+    with pytest.raises(ValueError, match="stretch"):
+        settling_time(t, t, T, stretch=0.0)
+    with pytest.raises(ValueError, match="period"):
+        settling_time(t, t, 0.0)

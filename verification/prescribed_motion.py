@@ -83,10 +83,30 @@ DEFAULT_DT = 2e-4
 PAPER = {"enh_mean": 11.0, "enh_tail": 27.0}
 
 
-def prescribed_keys(source: Path, scale: float) -> list[str]:
-    """The ``--set`` overrides of a tail moving as ``scale`` times the cycle recorded in ``source``."""
-    return ["physics.tail_motion=prescribed", f'physics.tail_motion_source="{Path(source).resolve()}"',
-            f"physics.tail_motion_scale={scale:g}"]
+def prescribed_keys(source: Path, scale: float, frequency_scale: float = 1.0) -> list[str]:
+    """The ``--set`` overrides of a tail moving as ``scale`` times the cycle recorded in ``source``,
+    ``frequency_scale`` times as fast."""
+    return (["physics.tail_motion=prescribed", f'physics.tail_motion_source="{Path(source).resolve()}"',
+             f"physics.tail_motion_scale={scale:g}"]
+            + ([] if frequency_scale == 1 else [f"physics.tail_motion_frequency_scale={frequency_scale:g}"]))
+
+
+def frequency_of(row: dict) -> float:
+    """A row's frequency scale (1 in the JSON of a study made before the key existed)."""
+    return float(row.get("frequency_scale", 1.0))
+
+
+def family(rows: list[dict], kind: str) -> list[dict]:
+    """The prescribed rows of one family: ``"amplitude"`` (the recorded frequency, scaled
+    swings) or ``"frequency"`` (the recorded swing, scaled frequencies; the × 1 row in both)."""
+    if kind not in ("amplitude", "frequency"):
+        raise ValueError(f"family: kind = {kind!r} is not allowed: expected 'amplitude' or 'frequency'")
+    return [r for r in rows if "scale" in r
+            and (frequency_of(r) == 1.0 if kind == "amplitude" else r["scale"] == 1.0)]
+
+
+def row_label(scale: float, frequency_scale: float = 1.0) -> str:
+    return f"prescribed × {scale:g}" + ("" if frequency_scale == 1 else f", f × {frequency_scale:g}")
 
 
 def source_sets(d: float, dt: float, end: float, h: float | None = None) -> list[str]:
@@ -137,24 +157,30 @@ def _tip(folder: Path, end: float, u0: float) -> dict:
 
 def _scale_row(scale: float, source: Path, d: float, u0: float, dt: float, end: float, replay_end: float | None,
                runs: Path, reuse: list[Path], h: float | None = None, radius: float | None = None,
-               stiffening: float | None = None) -> dict:
-    extra = prescribed_keys(source, scale) + motion_keys(radius, stiffening)
-    tag = f"x{scale:g}{motion_tag(radius, stiffening)}"
+               stiffening: float | None = None, frequency_scale: float = 1.0) -> dict:
+    """One prescribed row; a faster motion (``frequency_scale`` φ) steps at Δt / φ, so that every
+    row has the source's steps per period."""
+    extra = prescribed_keys(source, scale, frequency_scale) + motion_keys(radius, stiffening)
+    tag = f"x{scale:g}" + ("" if frequency_scale == 1 else f"-f{frequency_scale:g}") + motion_tag(radius, stiffening)
+    step = dt / frequency_scale
+    # the step to all its digits (the sets' 6 would leave a sliver of a last step before the end)
+    exact = [] if frequency_scale == 1 else [f"numerics.time.dt={step!r}"]
     folder, how = ensure_level(runs / f"prescribed-{tag}", SCENE,
-                               source_sets(d, dt, end, h) + extra, end, reuse)
-    row = {"label": f"prescribed × {scale:g}", "scale": scale, "fsi": {"how": how, **_tip(folder, end, u0)},
-           "defect": _defect(folder)}
-    print(f"scale {scale:g}: {how} {folder}: A = {1e6 * row['fsi']['amplitude']:.4g} µm, "
+                               source_sets(d, step, end, h) + exact + extra, end, reuse)
+    row = {"label": row_label(scale, frequency_scale), "scale": scale, "frequency_scale": frequency_scale,
+           "dt": step, "fsi": {"how": how, **_tip(folder, end, u0)}, "defect": _defect(folder)}
+    print(f"{row['label']}: {how} {folder}: A = {1e6 * row['fsi']['amplitude']:.4g} µm, "
           f"liquid defect {row['defect'].get('v', math.nan):.3g}", flush=True)
     if replay_end is not None:
-        row["replay"] = _replay(folder, runs / f"replay-{tag}", d, dt, replay_end, extra, reuse, row["label"], h)
+        row["replay"] = _replay(folder, runs / f"replay-{tag}", d, step, replay_end, extra, reuse, row["label"], h)
     return row
 
 
 def crossing(rows: list[dict], key: str, level: float) -> dict:
     """The tip speed / u0 at which the enhancement ``key`` reaches ``level`` [%], linearly
     interpolated between the prescribed rows that bracket it; beyond the largest: ``above``."""
-    pts = sorted((r["fsi"]["speed_u0"], r["replay"][key]) for r in rows if r.get("replay") and "scale" in r)
+    pts = sorted((r["fsi"]["speed_u0"], r["replay"][key]) for r in rows if r.get("replay") and "scale" in r
+                 and "fsi" in r)
     for (v0, e0), (v1, e1) in zip(pts, pts[1:]):
         if (e0 - level) * (e1 - level) <= 0 and e1 != e0:
             return {"speed_u0": v0 + (level - e0) * (v1 - v0) / (e1 - e0), "bracketed": True}
@@ -167,7 +193,7 @@ def power_law(rows: list[dict], key: str, level: float) -> dict | None:
     tip speed / u0 at which it reaches ``level`` [%]: an extrapolation when beyond the rows,
     reported as one; None with fewer than two rows of positive enhancement."""
     pts = [(r["fsi"]["speed_u0"], r["replay"][key]) for r in rows
-           if r.get("replay") and "scale" in r and r["replay"][key] > 0 and r["fsi"]["speed_u0"] > 0]
+           if r.get("replay") and "scale" in r and "fsi" in r and r["replay"][key] > 0 and r["fsi"]["speed_u0"] > 0]
     if len(pts) < 2:
         return None
     lv, le = np.log([p[0] for p in pts]), np.log([p[1] for p in pts])
@@ -180,15 +206,21 @@ def power_law(rows: list[dict], key: str, level: float) -> dict | None:
 def run(scales: list[float], dt: float = DEFAULT_DT, end: float = 0.06, replay_end: float | None = 1.0,
         source_end: float = 0.25, runs: Path = Path("runs/prescribed"), jobs: int = 1,
         reuse: list[Path] | None = None, h: float | None = None, radius: float | None = None,
-        stiffening: float | None = None) -> dict:
+        stiffening: float | None = None, frequency_scales: list[float] | None = None) -> dict:
     """The study (module docstring); ``replay_end`` None: the flows only; ``radius``,
-    ``stiffening``: the prescribed runs' own mesh motion (:func:`motion_keys`)."""
-    if not scales:
+    ``stiffening``: the prescribed runs' own mesh motion (:func:`motion_keys`);
+    ``frequency_scales``: rows of the recorded swing played that many times faster."""
+    frequency_scales = [f for f in frequency_scales or [] if f != 1.0]
+    if not scales and not frequency_scales:
         raise StudyError("--scales '' is not allowed: expected at least one scale")
     for s in scales:
         if not (math.isfinite(s) and s > 0):
             raise StudyError(f"--scales {s!r} is not allowed: expected factors > 0 (a still tail has no "
                              "period to record; its control is the rigid run of verification.stage4b_compare)")
+    for f in frequency_scales:
+        if not (math.isfinite(f) and f > 0):
+            raise StudyError(f"--frequency-scales {f!r} is not allowed: expected factors > 0")
+    cases = [(s, 1.0) for s in scales] + [(1.0, f) for f in frequency_scales]
     if not dt > 0:
         raise StudyError(f"--dt {dt!r} is not allowed: expected a time step > 0 s")
     for name, t in (("--end", end), ("--source-end", source_end)):
@@ -213,8 +245,8 @@ def run(scales: list[float], dt: float = DEFAULT_DT, end: float = 0.06, replay_e
     runs = Path(runs)
     try:
         load_scene(SCENE, source_sets(d, dt, source_end, h))
-        for s in scales:  # every scene is valid before the first run starts
-            load_scene(SCENE, source_sets(d, dt, end, h) + prescribed_keys(runs / "fsi", s)
+        for s, f in cases:  # every scene is valid before the first run starts
+            load_scene(SCENE, source_sets(d, dt / f, end, h) + prescribed_keys(runs / "fsi", s, f)
                        + motion_keys(radius, stiffening))
     except SceneError as exc:
         raise StudyError(str(exc)) from exc
@@ -224,19 +256,20 @@ def run(scales: list[float], dt: float = DEFAULT_DT, end: float = 0.06, replay_e
     print(f"FSI {how} {source}: f = {ref['fsi']['frequency']:.5g} Hz, A = {1e6 * ref['fsi']['amplitude']:.4g} µm",
           flush=True)
 
-    def scale_row(s: float) -> dict:
+    def scale_row(case: tuple[float, float]) -> dict:
+        s, f = case
         try:
-            return _scale_row(s, source, d, u0, dt, end, replay_end, runs, reuse, h, radius, stiffening)
+            return _scale_row(s, source, d, u0, dt, end, replay_end, runs, reuse, h, radius, stiffening, f)
         except (subprocess.CalledProcessError, StudyError) as exc:  # one scale lost, not the study
-            print(f"scale {s:g}: failed: {exc}", flush=True)
-            return {"label": f"prescribed × {s:g}", "scale": s, "error": str(exc)}
+            print(f"{row_label(s, f)}: failed: {exc}", flush=True)
+            return {"label": row_label(s, f), "scale": s, "frequency_scale": f, "error": str(exc)}
 
     def fsi_replay() -> None:
         ref["replay"] = _replay(source, runs / "replay-fsi", d, dt, replay_end, [], reuse, "FSI", h)
 
     with ThreadPoolExecutor(max_workers=jobs) as pool:
         pending = pool.submit(fsi_replay) if replay_end is not None else None
-        rows = list(pool.map(scale_row, scales))
+        rows = list(pool.map(scale_row, cases))
         if pending is not None:
             pending.result()
     res = {"scene": SCENE, "head_diameter": d, "inlet_velocity": u0, "dt": dt, "end": end,
@@ -244,15 +277,23 @@ def run(scales: list[float], dt: float = DEFAULT_DT, end: float = 0.06, replay_e
            "mesh_motion_radius": RADIUS, "newton_tol": NEWTON_TOL, "fsi_h": h, "prescribed_motion_keys": motion_keys(radius, stiffening),
            "reference": ref, "rows": rows}
     if replay_end is not None:
-        res["paper_crossings"] = {k: {"level": v, **crossing(rows, k, v), "power_law": power_law(rows, k, v)}
-                                  for k, v in PAPER.items()}
-        f, v_fsi = ref["fsi"]["frequency"], ref["fsi"]["speed_u0"]
-        for c in res["paper_crossings"].values():
-            pl = c["power_law"]
-            if pl and f:  # that speed at the recorded frequency: the amplitude, and against the FSI
-                pl["amplitude_d"] = pl["speed_u0"] * u0 / (2 * math.pi * f * d)
+        f, v_fsi, a_fsi = ref["fsi"]["frequency"], ref["fsi"]["speed_u0"], ref["fsi"]["amplitude"]
+        for kind, name in (("amplitude", "paper_crossings"), ("frequency", "paper_crossings_frequency")):
+            members = family(rows, kind)
+            if kind == "frequency" and not any(frequency_of(r) != 1.0 for r in members):
+                continue
+            res[name] = {k: {"level": v, **crossing(members, k, v), "power_law": power_law(members, k, v)}
+                         for k, v in PAPER.items()}
+            for c in res[name].values():
+                pl = c["power_law"]
+                if not (pl and f):
+                    continue
                 pl["times_fsi_speed"] = pl["speed_u0"] / v_fsi if v_fsi else None
-        unit = next((r for r in rows if r["scale"] == 1.0 and r.get("replay")), None)
+                if kind == "amplitude":  # that speed at the recorded frequency: the amplitude
+                    pl["amplitude_d"] = pl["speed_u0"] * u0 / (2 * math.pi * f * d)
+                else:  # that speed at the recorded swing: the frequency
+                    pl["frequency_hz"] = pl["speed_u0"] * u0 / (2 * math.pi * a_fsi) if a_fsi else None
+        unit = next((r for r in rows if r["scale"] == 1.0 and frequency_of(r) == 1.0 and r.get("replay")), None)
         if unit is not None and ref.get("replay"):
             res["check"] = {k: unit["replay"][k] - ref["replay"][k] for k in ("enh_mean", "enh_tail", "Sh_mean_0")}
     return res
@@ -279,10 +320,43 @@ def _meshes(res: dict) -> str:
         f"`{k}`" for k in motion) if motion else "")
 
 
+def _order(r: dict) -> tuple[float, float]:
+    return frequency_of(r), r["scale"]
+
+
+def _crossing_lines(cr: dict, between: str, rows_name: str) -> list[str]:
+    """The paper's levels read off one family (``cr``: its ``paper_crossings``) and its power law."""
+    words = []
+    for k, name in (("enh_mean", "Sh̄"), ("enh_tail", "Sh̄_tail")):
+        x = cr[k]
+        if x["bracketed"]:
+            words.append(f"the paper's {name} +{x['level']:g} % at a tip speed of {x['speed_u0']:.2f} u0")
+        else:
+            words.append(f"the paper's {name} +{x['level']:g} % not reached up to {x['largest_speed_u0']:.2f} u0 "
+                         f"(there {x['largest']:+.2f} %)")
+    lines = ["", f"Read off between the {between}: " + "; ".join(words) + "."]
+    fits = []
+    for k, name in (("enh_mean", "Sh̄"), ("enh_tail", "Sh̄_tail")):
+        pl = cr[k].get("power_law")
+        if pl:
+            at = (f" ({pl['times_fsi_speed']:.1f} times the free tail's tip speed; an amplitude "
+                  f"of {pl['amplitude_d']:.2f} d at its frequency)" if pl.get("amplitude_d") else
+                  f" ({pl['times_fsi_speed']:.1f} times the free tail's tip speed; a frequency of "
+                  f"{pl['frequency_hz']:.0f} Hz at its swing)" if pl.get("frequency_hz") else "")
+            fits.append(f"Δ{name} ∝ speed^{pl['exponent']:.2f} (largest log residual {pl['largest_residual']:.2f}) "
+                        f"reaches +{cr[k]['level']:g} % at {pl['speed_u0']:.2f} u0" + at
+                        + (" — an extrapolation beyond the runs" if pl["extrapolated"] else ""))
+    if fits:
+        lines += ["", f"A power law through the {rows_name} (least squares in log–log): " + "; ".join(fits) + "."]
+    return lines
+
+
 def markdown(res: dict, command: str) -> str:
     d = res["head_diameter"]
+    faster = any(frequency_of(r) != 1.0 for r in res["rows"])
     lines = [f"<!-- generated by {command} -->", "",
-             f"**The recorded motion at larger amplitudes** ({_meshes(res)}; Δt = {1e3 * res['dt']:g} ms, "
+             f"**The recorded motion at larger amplitudes{' and frequencies' if faster else ''}** ({_meshes(res)}; "
+             f"Δt = {1e3 * res['dt']:g} ms{', over the frequency scale in the faster rows' if faster else ''}, "
              f"generalized-α; FSI: the free tail to {res['source_end']:g} s; prescribed: "
              f"the FSI's last period imposed at the scale, to {res['end']:g} s; the substrate replayed "
              f"for {res['replay_end']:g} s; enhancements over the last tip period, in per cent of the "
@@ -291,35 +365,19 @@ def markdown(res: dict, command: str) -> str:
              "| run | A [µm] | A / d | f [Hz] | tip speed / u0 | tip mean u_x [µm] | liquid defect [%] "
              "| ΔSh̄ [%] | largest ΔSh̄ [%] | ΔSh̄_tail [%] | near the tip [%] |",
              "|---|---|---|---|---|---|---|---|---|---|---|"]
-    for r in [res["reference"]] + sorted(res["rows"], key=lambda r: r["scale"]):
+    for r in [res["reference"]] + sorted(res["rows"], key=_order):
         lines.append("| " + " | ".join(_cells(r, d)) + " |")
     if res.get("check"):
         c = res["check"]
         same = "the same Sh̄₀" if c["Sh_mean_0"] == 0 else f"Sh̄₀ {c['Sh_mean_0']:+.3g}"
         lines += ["", f"The check: prescribed × 1 against the FSI, ΔSh̄ {c['enh_mean']:+.3f} and ΔSh̄_tail "
                   f"{c['enh_tail']:+.3f} percentage points ({same})."]
-    cr = res.get("paper_crossings") or {}
-    if cr:
-        words = []
-        for k, name in (("enh_mean", "Sh̄"), ("enh_tail", "Sh̄_tail")):
-            x = cr[k]
-            if x["bracketed"]:
-                words.append(f"the paper's {name} +{x['level']:g} % at a tip speed of {x['speed_u0']:.2f} u0")
-            else:
-                words.append(f"the paper's {name} +{x['level']:g} % not reached up to {x['largest_speed_u0']:.2f} u0 "
-                             f"(there {x['largest']:+.2f} %)")
-        lines += ["", "Read off between the scales: " + "; ".join(words) + "."]
-        fits = []
-        for k, name in (("enh_mean", "Sh̄"), ("enh_tail", "Sh̄_tail")):
-            pl = cr[k].get("power_law")
-            if pl:
-                fits.append(f"Δ{name} ∝ speed^{pl['exponent']:.2f} (largest log residual {pl['largest_residual']:.2f}) "
-                            f"reaches +{cr[k]['level']:g} % at {pl['speed_u0']:.2f} u0"
-                            + (f" ({pl['times_fsi_speed']:.1f} times the free tail's tip speed; an amplitude "
-                               f"of {pl['amplitude_d']:.2f} d at its frequency)" if pl.get("amplitude_d") else "")
-                            + (" — an extrapolation beyond the runs" if pl["extrapolated"] else ""))
-        if fits:
-            lines += ["", "A power law through the prescribed rows (least squares in log–log): " + "; ".join(fits) + "."]
+    if res.get("paper_crossings") and len(family(res["rows"], "amplitude")) > (1 if faster else 0):
+        lines += _crossing_lines(res["paper_crossings"], "scales" if not faster else "amplitude scales",
+                                 "prescribed rows" if not faster else "rows of the recorded frequency")
+    if res.get("paper_crossings_frequency"):
+        lines += _crossing_lines(res["paper_crossings_frequency"], "frequency scales",
+                                 "rows of the recorded swing")
     return "\n".join(lines) + "\n"
 
 
@@ -330,7 +388,7 @@ def figure(res: dict, path: Path) -> Path:
     import matplotlib.pyplot as plt
 
     fig, axes = plt.subplots(1, 2, figsize=(11, 3.8), constrained_layout=True)
-    rows = [res["reference"]] + sorted(res["rows"], key=lambda r: r["scale"])
+    rows = [res["reference"]] + sorted(res["rows"], key=_order)
     for i, r in enumerate(rows):
         p = r.get("replay")
         if not p or not (Path(p["folder"]) / "series.csv").exists():
@@ -338,10 +396,16 @@ def figure(res: dict, path: Path) -> Path:
         s = _series(Path(p["folder"]))
         axes[0].plot(s["t"], 100 * (s["Sh_mean"] / s["Sh_mean"][0] - 1), lw=0.7, color=f"C{i}",
                      ls="--" if r["label"] == "FSI" else "-", label=r["label"])
-    pres = [r for r in rows if "scale" in r and r.get("replay") and "fsi" in r]
-    v = [r["fsi"]["speed_u0"] for r in pres]
-    for key, mk, name in (("enh_mean", "o-", "Sh̄"), ("enh_tail", "s-", "Sh̄_tail")):
-        line, = axes[1].plot(v, [r["replay"][key] for r in pres], mk, label=f"prescribed: {name}")
+    done = [r for r in rows if "scale" in r and r.get("replay") and "fsi" in r]
+    faster = any(frequency_of(r) != 1.0 for r in done)
+    for key, mk, name in (("enh_mean", "o", "Sh̄"), ("enh_tail", "s", "Sh̄_tail")):
+        pres = sorted(family(done, "amplitude"), key=lambda r: r["fsi"]["speed_u0"])
+        line, = axes[1].plot([r["fsi"]["speed_u0"] for r in pres], [r["replay"][key] for r in pres], mk + "-",
+                             label=f"prescribed{', wider' if faster else ''}: {name}")
+        if faster:
+            fast = sorted(family(done, "frequency"), key=lambda r: r["fsi"]["speed_u0"])
+            axes[1].plot([r["fsi"]["speed_u0"] for r in fast], [r["replay"][key] for r in fast], mk + "--",
+                         mfc="none", color=line.get_color(), label=f"prescribed, faster: {name}")
         ref = res["reference"].get("replay")
         if ref:
             axes[1].plot(res["reference"]["fsi"]["speed_u0"], ref[key], "x", ms=9, color=line.get_color(),
@@ -358,7 +422,8 @@ def figure(res: dict, path: Path) -> Path:
         ax.axhline(0, color="k", lw=0.5)
     import textwrap
 
-    fig.suptitle("stage 4b: the recorded tail motion, prescribed at larger amplitudes\n"
+    fig.suptitle("stage 4b: the recorded tail motion, prescribed at larger amplitudes"
+                 + (" and frequencies" if faster else "") + "\n"
                  + "\n".join(textwrap.wrap(_meshes(res).replace("`", ""), 150)), fontsize=8)
     fig.savefig(path, dpi=110)
     plt.close(fig)
@@ -374,18 +439,21 @@ def render(out: Path, command: str) -> list[Path]:
     return write_study(Path(out), "prescribed_motion", res, markdown(res, res.get("command", command)), figure)
 
 
-def _scales(text: str) -> list[float]:
+def _scales(text: str, option: str = "--scales") -> list[float]:
     try:
         return [float(x) for x in text.split(",") if x.strip()]
     except ValueError:
-        raise StudyError(f"--scales {text!r} is not allowed: expected comma-separated numbers > 0") from None
+        raise StudyError(f"{option} {text!r} is not allowed: expected comma-separated numbers > 0") from None
 
 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--scales", default=",".join(f"{s:g}" for s in DEFAULT_SCALES),
                     help="comma-separated factors of the recorded motion")
-    ap.add_argument("--dt", type=float, default=DEFAULT_DT, help="time step of every run [s]")
+    ap.add_argument("--frequency-scales", default="",
+                    help="comma-separated factors of the recorded frequency, at the recorded swing "
+                    "(each run steps at --dt over its factor)")
+    ap.add_argument("--dt", type=float, default=DEFAULT_DT, help="time step of every run at the recorded frequency [s]")
     ap.add_argument("--end", type=float, default=0.06, help="end time of each prescribed run [s]")
     ap.add_argument("--source-end", type=float, default=0.25, help="end time of the source FSI [s]")
     ap.add_argument("--replay-end", type=float, default=1.0, help="replayed transport end time [s]")
@@ -409,7 +477,8 @@ def main(argv: list[str] | None = None) -> int:
             render(a.render, command)
             return 0
         res = run(_scales(a.scales), a.dt, a.end, None if a.no_replay else a.replay_end, a.source_end, a.runs,
-                  a.jobs, a.reuse, a.fsi_h, a.mesh_motion_radius, a.mesh_stiffening)
+                  a.jobs, a.reuse, a.fsi_h, a.mesh_motion_radius, a.mesh_stiffening,
+                  _scales(a.frequency_scales, "--frequency-scales"))
     except StudyError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2

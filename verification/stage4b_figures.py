@@ -30,10 +30,13 @@ from pathlib import Path
 
 import numpy as np
 
-from streamer.signals import periodic_stats
+from streamer.signals import period_mean, periodic_stats, settling_time
 
 #: static Sh below which a local relative increase is not computed (ratios of near-zero values)
 SH_FLOOR = 1.0
+#: the quasi-steady state: the one-period mean of Sh̄ within this fraction of its rise (an assumption;
+#: the paper reads ≈ 1 s off its Fig. 3)
+SETTLING_FRACTION = 0.1
 
 
 def local_increase(Sh_static: np.ndarray, Sh_moving: np.ndarray) -> np.ndarray:
@@ -107,6 +110,20 @@ def numbers(run: Path) -> dict:
                           "worst_t": float(t[worst])}
         if "balance_divergence_relative" in s:
             out["balance"]["divergence_last_period_max"] = float(np.nanmax(np.abs(s["balance_divergence_relative"][last])))
+    # the quasi-steady state: when the one-period mean comes within 10 % of its rise and stays
+    # (of a replay: the transport's own settling, its motion whole from t = 0)
+    if np.isfinite(T):
+        out["settling_s"] = {k: settling_time(t, s[k], T, SETTLING_FRACTION) for k in ("Sh_mean", "Sh_tail")}
+        out["settling_fraction"] = SETTLING_FRACTION
+        out["period_mean_peak"] = {}  # the largest one-period mean (an overshoot before the plateau)
+        for k in ("Sh_mean", "Sh_tail"):
+            tc, m = period_mean(t, s[k], T)
+            if tc.size:
+                i = int(np.argmax(m))
+                out["period_mean_peak"][k] = {"t": float(tc[i]), "enhancement": float(m[i] / s[k][0] - 1.0)}
+    summary = run / "summary.json"
+    if summary.exists():
+        out["transport"] = json.loads(summary.read_text()).get("scene", {}).get("physics", {}).get("transport")
     periods = max(2, min(6, int((t[-1] - t[0]) / T)))  # up to six periods for the spectrum
     two = t >= t[-1] - periods * T - 1e-12
     out["spectrum_periods"] = periods
@@ -174,6 +191,14 @@ def paper_table(nb: dict) -> str:
         ("tip amplitude, frequency", f"{1e6 * (nb['tip']['amplitude'] or float('nan')):.1f} µm, "
          f"{nb['tip']['frequency'] or float('nan'):.1f} Hz", "—"),
     ]
+    st = nb.get("settling_s")
+    if st:
+        def secs(x):
+            return "not settled" if x is None else f"{x:.2f} s"
+
+        what = " (the replay's: its motion whole from t = 0)" if nb.get("transport") == "replay" else ""
+        rows.append((f"quasi-steady: Sh̄'s period mean within {100 * nb['settling_fraction']:.0f} % of its rise"
+                     f" (Sh̄_tail's){what}", f"{secs(st['Sh_mean'])} ({secs(st['Sh_tail'])})", PAPER["quasi_steady"]))
     bal = nb.get("balance")
     if bal:
         rows.append(("global balance defect, last period (worst step) [uptakes]",

@@ -125,15 +125,18 @@ class SolidModel:
 class PrescribedMotion:
     """The elastic solid's velocity prescribed from a recorded period, instead of elastodynamics.
 
-    v(X, t) = ``scale`` · V(X, t), V the trigonometric interpolant of the velocities in
+    v(X, t) = ``scale`` · φ · V(X, φ t), V the trigonometric interpolant of the velocities in
     ``states`` (n equal phases of one ``period`` [s], phase 0 at t = 0; the problem's own block
-    layout). The solid's kinematic equation ∂u/∂t = v stays, so its displacement — and the
-    fluid's mesh velocity on the interface — follow the prescribed velocity in the time scheme's
-    own discrete sense (the liquid never flows through the moving wall). The solid's momentum
+    layout) and φ = ``frequency_scale``: the recorded motion ``scale`` times as wide and φ times
+    as fast (period ``period`` / φ), so the displacement is ``scale`` · U(X, φ t) whatever φ. The
+    solid's kinematic equation ∂u/∂t = v stays, so its displacement — and the fluid's mesh
+    velocity on the interface — follow the prescribed velocity in the time scheme's own
+    discrete sense (the liquid never flows through the moving wall). The solid's momentum
     equation is dropped: the flow answers a motion it does not cause.
     """
 
-    def __init__(self, states: np.ndarray, period: float, scale: float = 1.0) -> None:
+    def __init__(self, states: np.ndarray, period: float, scale: float = 1.0,
+                 frequency_scale: float = 1.0) -> None:
         states = np.asarray(states, dtype=float)
         if states.ndim != 2 or states.shape[0] < 3:
             raise ValueError(f"PrescribedMotion: expected states of shape (n >= 3, ndofs), got {states.shape}")
@@ -141,7 +144,12 @@ class PrescribedMotion:
             raise ValueError(f"PrescribedMotion: period = {period!r} is not allowed: expected a time > 0 s")
         if not (np.isfinite(scale) and scale >= 0):
             raise ValueError(f"PrescribedMotion: scale = {scale!r} is not allowed: expected a factor >= 0")
-        self.states, self.period, self.scale = states, float(period), float(scale)
+        if not (np.isfinite(frequency_scale) and frequency_scale > 0):
+            raise ValueError(f"PrescribedMotion: frequency_scale = {frequency_scale!r} is not allowed: "
+                             "expected a factor > 0")
+        self.states, self.scale, self.frequency_scale = states, float(scale), float(frequency_scale)
+        #: the imposed period [s]: the recorded one over the frequency scale
+        self.period = float(period) / self.frequency_scale
         #: the global indices whose values are prescribed (set by :meth:`bind`)
         self.indices: np.ndarray | None = None
         self._coef: np.ndarray | None = None
@@ -165,15 +173,16 @@ class PrescribedMotion:
         return np.real((w * phase) @ coef)
 
     def values(self, t: float) -> np.ndarray:
-        """scale · V(t) [m s⁻¹] at the bound indices."""
+        """scale · φ · V(φ t) [m s⁻¹] at the bound indices."""
         if self._coef is None:
             raise ValueError("PrescribedMotion.values: no indices bound yet (bind() them first)")
-        return self.scale * self._interpolate(self._coef, t)
+        return self.scale * self.frequency_scale * self._interpolate(self._coef, t)
 
     def state(self, t: float, u_block: slice) -> tuple[np.ndarray, np.ndarray]:
-        """The recorded state at t and its time derivative, interpolated, with the displacement
-        block ``u_block`` and the bound velocities times the scale (the liquid as recorded): a
-        start that the time scheme continues without a first-order step."""
+        """The recorded state at t and its time derivative, interpolated (the recording's phase
+        φ t), with the displacement block ``u_block`` times the scale and the bound velocities
+        times scale · φ (the liquid as recorded): a start that the time scheme continues without
+        a first-order step."""
         if self.indices is None:
             raise ValueError("PrescribedMotion.state: no indices bound yet (bind() them first)")
         if self._states_coef is None:
@@ -182,7 +191,7 @@ class PrescribedMotion:
         x, xdot = self._interpolate(coef, t), self._interpolate(coef, t, derivative=True)
         for y in (x, xdot):
             y[u_block] *= self.scale
-            y[self.indices] *= self.scale
+            y[self.indices] *= self.scale * self.frequency_scale
         return x, xdot
 
 
