@@ -172,7 +172,8 @@ def _scale_row(scale: float, source: Path, d: float, u0: float, dt: float, end: 
     print(f"{row['label']}: {how} {folder}: A = {1e6 * row['fsi']['amplitude']:.4g} µm, "
           f"liquid defect {row['defect'].get('v', math.nan):.3g}", flush=True)
     if replay_end is not None:
-        row["replay"] = _replay(folder, runs / f"replay-{tag}", d, step, replay_end, extra, reuse, row["label"], h)
+        row["replay"] = _replay(folder, runs / f"replay-{tag}", d, step, replay_end, exact + extra, reuse,
+                                row["label"], h)
     return row
 
 
@@ -275,6 +276,8 @@ def run(scales: list[float], dt: float = DEFAULT_DT, end: float = 0.06, replay_e
     res = {"scene": SCENE, "head_diameter": d, "inlet_velocity": u0, "dt": dt, "end": end,
            "source_end": source_end, "replay_end": replay_end, "source": str(source),
            "mesh_motion_radius": RADIUS, "newton_tol": NEWTON_TOL, "fsi_h": h, "prescribed_motion_keys": motion_keys(radius, stiffening),
+           "kinematic_viscosity": base.materials.fluid_viscosity / base.materials.fluid_density,
+           "fsi_interface_size": load_scene(SCENE, source_sets(d, dt, source_end, h)).numerics.interface_size,
            "reference": ref, "rows": rows}
     if replay_end is not None:
         f, v_fsi, a_fsi = ref["fsi"]["frequency"], ref["fsi"]["speed_u0"], ref["fsi"]["amplitude"]
@@ -318,6 +321,12 @@ def _meshes(res: dict) -> str:
     motion = res.get("prescribed_motion_keys") or []
     return fsi + ", the quick transport mesh" + ("; the prescribed runs with " + ", ".join(
         f"`{k}`" for k in motion) if motion else "")
+
+
+def stokes_layer(nu: float, f: float) -> float:
+    """The thickness √(2ν/ω) [m] of the layer an oscillation of f [Hz] diffuses into a liquid of
+    kinematic viscosity ν [m² s⁻¹] (Stokes' second problem)."""
+    return math.sqrt(2 * nu / (2 * math.pi * f))
 
 
 def _order(r: dict) -> tuple[float, float]:
@@ -372,6 +381,13 @@ def markdown(res: dict, command: str) -> str:
         same = "the same Sh̄₀" if c["Sh_mean_0"] == 0 else f"Sh̄₀ {c['Sh_mean_0']:+.3g}"
         lines += ["", f"The check: prescribed × 1 against the FSI, ΔSh̄ {c['enh_mean']:+.3f} and ΔSh̄_tail "
                   f"{c['enh_tail']:+.3f} percentage points ({same})."]
+    nu, h = res.get("kinematic_viscosity"), res.get("fsi_interface_size")
+    if faster and nu and h:  # how thin the oscillating flow's layer gets against the flow mesh
+        freqs = [r["fsi"]["frequency"] for r in [res["reference"]] + res["rows"] if r.get("fsi", {}).get("frequency")]
+        lo, hi = min(freqs), max(freqs)
+        lines += ["", f"The oscillating flow's Stokes layer √(2ν/ω), ω = 2π f: {1e6 * stokes_layer(nu, lo):.0f} µm "
+                  f"at {lo:.0f} Hz, {1e6 * stokes_layer(nu, hi):.0f} µm at {hi:.0f} Hz; the FSI mesh's size on the "
+                  f"surface: {1e6 * h:.0f} µm."]
     if res.get("paper_crossings") and len(family(res["rows"], "amplitude")) > (1 if faster else 0):
         lines += _crossing_lines(res["paper_crossings"], "scales" if not faster else "amplitude scales",
                                  "prescribed rows" if not faster else "rows of the recorded frequency")
