@@ -354,7 +354,8 @@ def fsi_problem_of(scene: Scene, mesh) -> FSIProblem:
     inlet = InletProfile(b.inlet_profile, b.inlet_velocity, b.inlet_ramp)
     cycle = prescribed_cycle(scene)
     prescribed = None if cycle is None else PrescribedMotion(cycle.states, cycle.period, p.tail_motion_scale,
-                                                                  p.tail_motion_frequency_scale)
+                                                                  p.tail_motion_frequency_scale,
+                                                                  p.tail_motion_evenness)
     try:
         return FSIProblem(mesh, fluid, solid, inlet, walls=b.walls, outlet=b.outlet,
                           mesh_stiffening=n.mesh_stiffening, stiffening_by=n.mesh_stiffening_by,

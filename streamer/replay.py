@@ -72,8 +72,9 @@ REPORT_FILE = "cycle.json"
 #: the keys of a prescribed tail motion (part of a recording's definition only when prescribed,
 #: so that recordings made before they existed keep their fingerprints)
 _PRESCRIBED = ("tail_motion", "tail_motion_source", "tail_motion_scale")
-#: ... and the frequency scale only when it is not 1 (recordings made before it keep theirs too)
-_FREQUENCY_SCALE = "tail_motion_frequency_scale"
+#: ... and these only when they are not at their value from before they existed (recordings
+#: made before them keep their fingerprints too)
+_ADDED_LATER = {"tail_motion_frequency_scale": 1.0, "tail_motion_evenness": 0.0}
 
 
 def motion_definition(scene: Scene) -> dict:
@@ -93,8 +94,9 @@ def motion_definition(scene: Scene) -> dict:
         time_keys["rho_inf"] = n["time"]["rho_inf"]
     physics = {k: d["physics"][k] for k in ("flow", "structure")
                + (_PRESCRIBED if d["physics"].get("tail_motion") == "prescribed" else ())}
-    if d["physics"].get(_FREQUENCY_SCALE, 1.0) != 1.0:
-        physics[_FREQUENCY_SCALE] = d["physics"][_FREQUENCY_SCALE]
+    for key, before in _ADDED_LATER.items():
+        if d["physics"].get(key, before) != before:
+            physics[key] = d["physics"][key]
     return {
         "geometry": d["geometry"],
         "physics": physics,

@@ -117,6 +117,11 @@ SCHEMA: dict[str, Any] = {
                                            "its displacement kept; the velocity times "
                                            "tail_motion_scale times this factor). Set "
                                            "numerics.time.dt to keep the steps per period"),
+        "tail_motion_evenness": Key("float", 0.0, minimum=0.0, exclusive=False, maximum=1.0,
+                                    unit="-", doc="tail_motion = 'prescribed': γ in [0, 1), the "
+                                    "swing reshaped along the tail: a point whose recorded swing "
+                                    "is A swings A_tip^γ A^(1−γ) (0: the recorded shape; towards 1 "
+                                    "the whole tail nearly as wide as the tip, the root still)"),
     },
     "boundaries": {
         "inlet": {
@@ -284,7 +289,8 @@ KEYS_ADDED_LATER = {("boundaries", "outlet"): "traction-free",
                     ("physics", "tail_motion"): "fsi",
                     ("physics", "tail_motion_source"): "",
                     ("physics", "tail_motion_scale"): 1.0,
-                    ("physics", "tail_motion_frequency_scale"): 1.0}
+                    ("physics", "tail_motion_frequency_scale"): 1.0,
+                    ("physics", "tail_motion_evenness"): 0.0}
 
 
 def with_later_keys(record: dict) -> dict:
@@ -313,6 +319,7 @@ class Physics:
     tail_motion_source: str = ""
     tail_motion_scale: float = 1.0
     tail_motion_frequency_scale: float = 1.0
+    tail_motion_evenness: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -553,13 +560,17 @@ def _cross_checks(d: dict) -> None:
                              f"{p['flow']!r} and structure = {p['structure']!r}: it moves an elastic "
                              "tail in an unsteady flow; expected flow = 'unsteady' and "
                              "structure = 'elastic'")
+        if p["tail_motion_evenness"] >= 1:
+            raise SceneError(f"physics.tail_motion_evenness = {p['tail_motion_evenness']!r} is not allowed: "
+                             "expected 0 <= evenness < 1 (at 1 every point of the tail would swing as "
+                             "wide as the tip, its root too)")
         if not p["tail_motion_source"]:
             raise SceneError("physics.tail_motion_source = '' is not allowed with tail_motion = "
                              "'prescribed': expected the folder of an FSI run recorded with "
                              "numerics.replay.record_window > 0")
     else:
         for k, default in (("tail_motion_source", ""), ("tail_motion_scale", 1.0),
-                           ("tail_motion_frequency_scale", 1.0)):
+                           ("tail_motion_frequency_scale", 1.0), ("tail_motion_evenness", 0.0)):
             if p[k] != default:
                 raise SceneError(f"physics.{k} = {p[k]!r} is not allowed with tail_motion = "
                                  f"{p['tail_motion']!r}: it is read only with tail_motion = 'prescribed'")

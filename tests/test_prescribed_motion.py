@@ -74,6 +74,36 @@ def test_a_frequency_scale_plays_the_recording_faster_at_the_same_displacement()
                                           scale * phi**2 * xdot(phi * t)[2]], rtol=0, atol=1e-9 * phi**2 * w)
 
 
+def test_evenness_reshapes_each_node_by_its_swing_and_keeps_the_widest():
+    """γ = 0.5: a node of swing A gets w = (A_max / A)^γ on its velocity and its displacement,
+    both components alike; the widest node keeps its motion, a still one stays still."""
+    T, n = 2e-3, 8
+    w0 = 2 * np.pi / T
+    # entries: v of nodes a, b (x then y), u of the same, one liquid unknown
+    amp = np.array([4e-5, 1e-5])
+    t = T * np.arange(n) / n
+    u = np.concatenate([0.1 * amp[None] * np.cos(w0 * t)[:, None], amp[None] * np.sin(w0 * t)[:, None]], axis=1)
+    v = np.gradient(u, t, axis=0)
+    states = np.concatenate([v, u, np.ones((n, 1))], axis=1)
+    pm = PrescribedMotion(states, T, evenness=0.5)
+    idx, disp = np.arange(4), np.arange(4, 8)
+    pm.bind(idx, np.tile(amp, 2), disp)
+    np.testing.assert_allclose(pm.weights, [1.0, 2.0, 1.0, 2.0])
+    plain = PrescribedMotion(states, T)
+    plain.bind(idx)
+    for tt in (0.0, 0.3 * T):
+        np.testing.assert_allclose(pm.values(tt), pm.weights * plain.values(tt), rtol=1e-12, atol=1e-15)
+        y, ydot = pm.state(tt, u_block=slice(4, 8))
+        y0, ydot0 = plain.state(tt, u_block=slice(4, 8))
+        np.testing.assert_allclose(y[:8], np.tile(pm.weights, 2) * y0[:8], rtol=1e-12, atol=1e-18)
+        np.testing.assert_allclose(ydot[:8], np.tile(pm.weights, 2) * ydot0[:8], rtol=1e-12, atol=1e-15)
+        assert y[8] == y0[8]  # the liquid as recorded
+    with pytest.raises(ValueError, match="swing"):
+        PrescribedMotion(states, T, evenness=0.5).bind(idx)
+    with pytest.raises(ValueError, match="evenness"):
+        PrescribedMotion(states, T, evenness=1.0)
+
+
 @pytest.mark.parametrize("phi", [0.0, -2.0, np.nan, np.inf])
 def test_a_bad_frequency_scale_is_refused(phi):
     with pytest.raises(ValueError, match="frequency_scale"):
@@ -97,6 +127,9 @@ def test_a_bad_prescribed_motion_is_refused(states, period, scale, what):
     ("standard", ["physics.tail_motion=prescribed", 'physics.tail_motion_source="x"',
                   "physics.tail_motion_scale=-1"], "tail_motion_scale"),
     ("standard", ["physics.tail_motion_frequency_scale=2"], "read only with tail_motion = 'prescribed'"),
+    ("standard", ["physics.tail_motion_evenness=0.5"], "read only with tail_motion = 'prescribed'"),
+    ("standard", ["physics.tail_motion=prescribed", 'physics.tail_motion_source="x"',
+                  "physics.tail_motion_evenness=1"], "expected 0 <= evenness < 1"),
     ("standard", ["physics.tail_motion=prescribed", 'physics.tail_motion_source="x"',
                   "physics.tail_motion_frequency_scale=0"], "tail_motion_frequency_scale"),
     ("rigid-unsteady", ["physics.tail_motion=prescribed", 'physics.tail_motion_source="x"'],
@@ -124,6 +157,8 @@ def test_the_prescribed_keys_define_a_recording_only_when_the_motion_is_prescrib
     # the frequency scale, added later still, enters only when it is not 1
     assert fp(1, ["physics.tail_motion_frequency_scale=1"]) == fp(1)
     assert fp(1, ["physics.tail_motion_frequency_scale=2"]) != fp(1)
+    assert fp(1, ["physics.tail_motion_evenness=0"]) == fp(1)
+    assert fp(1, ["physics.tail_motion_evenness=0.5"]) != fp(1)
 
 
 # ---------------------------------------------------------------------- runs (coarse mesh)
@@ -143,13 +178,15 @@ def prescribed(recording, tmp_path_factory):
     runs = {}
     for tag, sets in {"x1": [], "x2": ["physics.tail_motion_scale=2"],
                       "x1-E1000": ["materials.biofilm.youngs_modulus=1000"],
-                      "f2": ["physics.tail_motion_frequency_scale=2", "numerics.time.dt=1e-4"]}.items():
+                      "f2": ["physics.tail_motion_frequency_scale=2", "numerics.time.dt=1e-4"],
+                      "even": ["physics.tail_motion_evenness=0.5"]}.items():
         out = tmp_path_factory.mktemp("prescribed") / tag
         end = 0.001 if tag == "f2" else 0.002
         assert main(["run", "standard", "--quiet", "--out", str(out), "--set", f"numerics.time.end={end:g}",
                      "--set", "physics.tail_motion=prescribed",
                      "--set", f'physics.tail_motion_source="{recording}"'] + _args(FSI + sets)) == 0
         runs[tag] = _rows(out)
+        runs[tag + "-folder"] = out
         if tag == "x1":
             comps = json.loads((out / "summary.json").read_text())["components"]
             runs["components"] = comps
@@ -190,6 +227,24 @@ def test_twice_the_frequency_at_half_the_step_is_the_same_sequence_of_tail_state
     np.testing.assert_allclose(fast["tip_vy"], 2 * one["tip_vy"][:k], rtol=1e-10, atol=1e-12)
     scale = np.abs(one["tip_uy"]).max()
     np.testing.assert_allclose(fast["tip_uy"], one["tip_uy"][:k], rtol=0, atol=1e-9 * scale)
+
+
+def test_an_evener_swing_is_the_recorded_one_reshaped_node_by_node(prescribed, recording):
+    """γ = 0.5 over 2 ms: the solid's kinematic update is linear in v, so at the end each
+    elastic node's displacement is its weight times the x1 run's, to round-off; the weights
+    are (A_max / A)^γ of the recording, at least 1, and somewhere well above it."""
+    from streamer.fsi_model import build_fsi_model
+    from streamer.observers import load_checkpoint
+
+    sets = FSI + ["physics.tail_motion=prescribed", f'physics.tail_motion_source="{recording}"']
+    pr = build_fsi_model(load_scene("standard", sets + ["physics.tail_motion_evenness=0.5"])).problem
+    w, du = pr.prescribed.weights, pr.prescribed.displacement_indices
+    assert w.min() == pytest.approx(1.0) and w.max() > 1.5
+    one, _, _ = load_checkpoint(prescribed["x1-folder"])
+    even, _, _ = load_checkpoint(prescribed["even-folder"])
+    assert even.t == pytest.approx(one.t)
+    scale = np.abs(one.x[du]).max()
+    np.testing.assert_allclose(even.x[du], w * one.x[du], rtol=0, atol=1e-9 * scale)
 
 
 def test_a_prescribed_run_names_what_it_solves(prescribed):
@@ -283,11 +338,12 @@ def test_the_power_law_recovers_an_exact_one_and_marks_its_extrapolation():
 
 
 def test_the_study_splits_its_rows_into_wider_and_faster_families():
-    """The × 1 row belongs to both; a row from before the frequency key is of the recorded frequency."""
+    """The × 1 row belongs to both; a row from before the frequency key is of the recorded frequency;
+    a reshaped swing belongs to neither."""
     from verification.prescribed_motion import family
 
     rows = [{"scale": 1.0}, {"scale": 2.0, "frequency_scale": 1.0}, {"scale": 1.0, "frequency_scale": 4.0},
-            {"scale": 3.0}, {"label": "FSI"}]
+            {"scale": 3.0}, {"label": "FSI"}, {"scale": 1.0, "evenness": 0.5}]
     assert [r["scale"] for r in family(rows, "amplitude")] == [1.0, 2.0, 3.0]
     assert [r.get("frequency_scale", 1.0) for r in family(rows, "frequency")] == [1.0, 4.0]
     with pytest.raises(ValueError, match="kind"):
@@ -295,7 +351,8 @@ def test_the_study_splits_its_rows_into_wider_and_faster_families():
 
 
 @pytest.mark.parametrize("args, message", [
-    (["--frequency-scales", "0"], "factors > 0"), (["--frequency-scales", "x"], "--frequency-scales")])
+    (["--frequency-scales", "0"], "factors > 0"), (["--frequency-scales", "x"], "--frequency-scales"),
+    (["--evenness", "1"], "--evenness"), (["--evenness", "-0.2"], "--evenness")])
 def test_the_study_refuses_bad_frequency_scales_before_it_runs(args, message, tmp_path, capsys):
     from verification.prescribed_motion import main as study
 

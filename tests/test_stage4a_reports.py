@@ -4,6 +4,7 @@ import csv
 import json
 
 import numpy as np
+import pytest
 
 from verification import stage4a_refinement as ref
 from verification import stage4a_runs as runs
@@ -120,7 +121,8 @@ def test_ensure_level_resumes_only_a_checkpoint_of_its_own_time_step(tmp_path, m
     sets = ["numerics.time.dt=2e-4", "numerics.time.end=0.01"]
     fingerprint = scene_fingerprint(load_scene("standard", sets))
     calls = []
-    monkeypatch.setattr(ref.subprocess, "run", lambda cmd, **kw: calls.append(cmd))
+    monkeypatch.setattr(ref.subprocess, "run",
+                        lambda cmd, **kw: calls.append(cmd) or ref.subprocess.CompletedProcess(cmd, 0, stderr=""))
     for dt, resumed in ((1e-4, False), (2e-4, True)):
         folder = tmp_path / f"dt{dt:g}"
         folder.mkdir()
@@ -128,3 +130,14 @@ def test_ensure_level_resumes_only_a_checkpoint_of_its_own_time_step(tmp_path, m
         np.savez(folder / "checkpoint.npz", fingerprint=np.array(fingerprint), **arrays)
         ref.ensure_level(folder, "standard", sets, 0.01, [])
         assert ("--resume" in calls[-1]) is resumed, (dt, calls[-1])
+
+
+def test_a_failed_level_carries_the_runs_own_message(tmp_path, monkeypatch, capsys):
+    """The run's stderr is passed on, and a failure raises with it (the studies record why)."""
+    said = "streamer: error: det F = -0.2 < 0.05 in the fluid element 7\n"
+    monkeypatch.setattr(ref.subprocess, "run",
+                        lambda cmd, **kw: ref.subprocess.CompletedProcess(cmd, 1, stderr=said))
+    with pytest.raises(ref.subprocess.CalledProcessError) as exc:
+        ref.ensure_level(tmp_path / "x", "standard", ["numerics.time.end=0.01"], 0.01, [])
+    assert exc.value.stderr == said and exc.value.returncode == 1
+    assert said in capsys.readouterr().err

@@ -83,12 +83,13 @@ DEFAULT_DT = 2e-4
 PAPER = {"enh_mean": 11.0, "enh_tail": 27.0}
 
 
-def prescribed_keys(source: Path, scale: float, frequency_scale: float = 1.0) -> list[str]:
+def prescribed_keys(source: Path, scale: float, frequency_scale: float = 1.0, evenness: float = 0.0) -> list[str]:
     """The ``--set`` overrides of a tail moving as ``scale`` times the cycle recorded in ``source``,
-    ``frequency_scale`` times as fast."""
+    ``frequency_scale`` times as fast, its swing reshaped by ``evenness``."""
     return (["physics.tail_motion=prescribed", f'physics.tail_motion_source="{Path(source).resolve()}"',
              f"physics.tail_motion_scale={scale:g}"]
-            + ([] if frequency_scale == 1 else [f"physics.tail_motion_frequency_scale={frequency_scale:g}"]))
+            + ([] if frequency_scale == 1 else [f"physics.tail_motion_frequency_scale={frequency_scale:g}"])
+            + ([] if evenness == 0 else [f"physics.tail_motion_evenness={evenness:g}"]))
 
 
 def frequency_of(row: dict) -> float:
@@ -101,12 +102,13 @@ def family(rows: list[dict], kind: str) -> list[dict]:
     swings) or ``"frequency"`` (the recorded swing, scaled frequencies; the × 1 row in both)."""
     if kind not in ("amplitude", "frequency"):
         raise ValueError(f"family: kind = {kind!r} is not allowed: expected 'amplitude' or 'frequency'")
-    return [r for r in rows if "scale" in r
+    return [r for r in rows if "scale" in r and not r.get("evenness")
             and (frequency_of(r) == 1.0 if kind == "amplitude" else r["scale"] == 1.0)]
 
 
-def row_label(scale: float, frequency_scale: float = 1.0) -> str:
-    return f"prescribed × {scale:g}" + ("" if frequency_scale == 1 else f", f × {frequency_scale:g}")
+def row_label(scale: float, frequency_scale: float = 1.0, evenness: float = 0.0) -> str:
+    return (f"prescribed × {scale:g}" + ("" if frequency_scale == 1 else f", f × {frequency_scale:g}")
+            + ("" if not evenness else f", γ = {evenness:g}"))
 
 
 def source_sets(d: float, dt: float, end: float, h: float | None = None) -> list[str]:
@@ -146,6 +148,19 @@ def _defect(folder: Path) -> dict:
     return json.loads(p.read_text()).get("periodicity_defect", {}) if p.exists() else {}
 
 
+def swing_share(sets: list[str]) -> dict:
+    """The prescribed tail's mean swing over its elastic nodes, relative to its largest (the tip's):
+    as recorded and as imposed (reshaped by ``physics.tail_motion_evenness``), from the scene's
+    :class:`streamer.physics.fsi.PrescribedMotion` (the model is built, nothing is stepped)."""
+    from streamer.fsi_model import build_fsi_model
+
+    pm = build_fsi_model(load_scene(SCENE, sets)).problem.prescribed
+    half = pm.indices.size // 2  # the x then the y velocities of the same nodes
+    swing = 0.5 * np.ptp(pm.states[:, pm.displacement_indices[half:]], axis=0)
+    top = float(swing.max())
+    return {"recorded": float(swing.mean() / top), "imposed": float((pm.weights[half:] * swing).mean() / top)}
+
+
 def _tip(folder: Path, end: float, u0: float) -> dict:
     tip = analyse_level(folder, end)
     s = _series(folder)
@@ -157,17 +172,19 @@ def _tip(folder: Path, end: float, u0: float) -> dict:
 
 def _scale_row(scale: float, source: Path, d: float, u0: float, dt: float, end: float, replay_end: float | None,
                runs: Path, reuse: list[Path], h: float | None = None, radius: float | None = None,
-               stiffening: float | None = None, frequency_scale: float = 1.0) -> dict:
+               stiffening: float | None = None, frequency_scale: float = 1.0, evenness: float = 0.0) -> dict:
     """One prescribed row; a faster motion (``frequency_scale`` φ) steps at Δt / φ, so that every
     row has the source's steps per period."""
-    extra = prescribed_keys(source, scale, frequency_scale) + motion_keys(radius, stiffening)
-    tag = f"x{scale:g}" + ("" if frequency_scale == 1 else f"-f{frequency_scale:g}") + motion_tag(radius, stiffening)
+    extra = prescribed_keys(source, scale, frequency_scale, evenness) + motion_keys(radius, stiffening)
+    tag = (f"x{scale:g}" + ("" if frequency_scale == 1 else f"-f{frequency_scale:g}")
+           + ("" if not evenness else f"-even{evenness:g}") + motion_tag(radius, stiffening))
     step = dt / frequency_scale
     # the step to all its digits (the sets' 6 would leave a sliver of a last step before the end)
     exact = [] if frequency_scale == 1 else [f"numerics.time.dt={step!r}"]
     folder, how = ensure_level(runs / f"prescribed-{tag}", SCENE,
                                source_sets(d, step, end, h) + exact + extra, end, reuse)
-    row = {"label": row_label(scale, frequency_scale), "scale": scale, "frequency_scale": frequency_scale,
+    row = {"label": row_label(scale, frequency_scale, evenness), "scale": scale, "frequency_scale": frequency_scale,
+           **({"evenness": evenness} if evenness else {}),
            "dt": step, "fsi": {"how": how, **_tip(folder, end, u0)}, "defect": _defect(folder)}
     print(f"{row['label']}: {how} {folder}: A = {1e6 * row['fsi']['amplitude']:.4g} µm, "
           f"liquid defect {row['defect'].get('v', math.nan):.3g}", flush=True)
@@ -207,10 +224,17 @@ def power_law(rows: list[dict], key: str, level: float) -> dict | None:
 def run(scales: list[float], dt: float = DEFAULT_DT, end: float = 0.06, replay_end: float | None = 1.0,
         source_end: float = 0.25, runs: Path = Path("runs/prescribed"), jobs: int = 1,
         reuse: list[Path] | None = None, h: float | None = None, radius: float | None = None,
-        stiffening: float | None = None, frequency_scales: list[float] | None = None) -> dict:
+        stiffening: float | None = None, frequency_scales: list[float] | None = None,
+        evenness: list[float] | None = None) -> dict:
     """The study (module docstring); ``replay_end`` None: the flows only; ``radius``,
     ``stiffening``: the prescribed runs' own mesh motion (:func:`motion_keys`);
-    ``frequency_scales``: rows of the recorded swing played that many times faster."""
+    ``frequency_scales``: rows of the recorded swing played that many times faster;
+    ``evenness``: rows of every scale with the swing reshaped along the tail
+    (``physics.tail_motion_evenness``)."""
+    evenness = [g for g in evenness or [] if g != 0.0]
+    for g in evenness:
+        if not (math.isfinite(g) and 0 < g < 1):
+            raise StudyError(f"--evenness {g!r} is not allowed: expected values in [0, 1)")
     frequency_scales = [f for f in frequency_scales or [] if f != 1.0]
     if not scales and not frequency_scales:
         raise StudyError("--scales '' is not allowed: expected at least one scale")
@@ -221,7 +245,8 @@ def run(scales: list[float], dt: float = DEFAULT_DT, end: float = 0.06, replay_e
     for f in frequency_scales:
         if not (math.isfinite(f) and f > 0):
             raise StudyError(f"--frequency-scales {f!r} is not allowed: expected factors > 0")
-    cases = [(s, 1.0) for s in scales] + [(1.0, f) for f in frequency_scales]
+    cases = ([(s, 1.0, 0.0) for s in scales] + [(1.0, f, 0.0) for f in frequency_scales]
+             + [(s, 1.0, g) for g in evenness for s in scales])
     if not dt > 0:
         raise StudyError(f"--dt {dt!r} is not allowed: expected a time step > 0 s")
     for name, t in (("--end", end), ("--source-end", source_end)):
@@ -246,8 +271,8 @@ def run(scales: list[float], dt: float = DEFAULT_DT, end: float = 0.06, replay_e
     runs = Path(runs)
     try:
         load_scene(SCENE, source_sets(d, dt, source_end, h))
-        for s, f in cases:  # every scene is valid before the first run starts
-            load_scene(SCENE, source_sets(d, dt / f, end, h) + prescribed_keys(runs / "fsi", s, f)
+        for s, f, g in cases:  # every scene is valid before the first run starts
+            load_scene(SCENE, source_sets(d, dt / f, end, h) + prescribed_keys(runs / "fsi", s, f, g)
                        + motion_keys(radius, stiffening))
     except SceneError as exc:
         raise StudyError(str(exc)) from exc
@@ -257,13 +282,16 @@ def run(scales: list[float], dt: float = DEFAULT_DT, end: float = 0.06, replay_e
     print(f"FSI {how} {source}: f = {ref['fsi']['frequency']:.5g} Hz, A = {1e6 * ref['fsi']['amplitude']:.4g} µm",
           flush=True)
 
-    def scale_row(case: tuple[float, float]) -> dict:
-        s, f = case
+    def scale_row(case: tuple[float, float, float]) -> dict:
+        s, f, g = case
         try:
-            return _scale_row(s, source, d, u0, dt, end, replay_end, runs, reuse, h, radius, stiffening, f)
+            return _scale_row(s, source, d, u0, dt, end, replay_end, runs, reuse, h, radius, stiffening, f, g)
         except (subprocess.CalledProcessError, StudyError) as exc:  # one scale lost, not the study
-            print(f"{row_label(s, f)}: failed: {exc}", flush=True)
-            return {"label": row_label(s, f), "scale": s, "frequency_scale": f, "error": str(exc)}
+            said = [ln for ln in (getattr(exc, "stderr", None) or "").splitlines() if "error" in ln.lower()]
+            why = said[-1] if said else str(exc)
+            print(f"{row_label(s, f, g)}: failed: {why}", flush=True)
+            return {"label": row_label(s, f, g), "scale": s, "frequency_scale": f,
+                    **({"evenness": g} if g else {}), "error": why}
 
     def fsi_replay() -> None:
         ref["replay"] = _replay(source, runs / "replay-fsi", d, dt, replay_end, [], reuse, "FSI", h)
@@ -273,7 +301,11 @@ def run(scales: list[float], dt: float = DEFAULT_DT, end: float = 0.06, replay_e
         rows = list(pool.map(scale_row, cases))
         if pending is not None:
             pending.result()
+    shares = {}
+    for g in evenness:  # how much more of the tail swings (at scale 1; the scale does not change it)
+        shares[f"{g:g}"] = swing_share(source_sets(d, dt, end, h) + prescribed_keys(source, 1.0, 1.0, g))
     res = {"scene": SCENE, "head_diameter": d, "inlet_velocity": u0, "dt": dt, "end": end,
+           **({"swing_share": shares} if shares else {}),
            "source_end": source_end, "replay_end": replay_end, "source": str(source),
            "mesh_motion_radius": RADIUS, "newton_tol": NEWTON_TOL, "fsi_h": h, "prescribed_motion_keys": motion_keys(radius, stiffening),
            "kinematic_viscosity": base.materials.fluid_viscosity / base.materials.fluid_density,
@@ -296,7 +328,8 @@ def run(scales: list[float], dt: float = DEFAULT_DT, end: float = 0.06, replay_e
                     pl["amplitude_d"] = pl["speed_u0"] * u0 / (2 * math.pi * f * d)
                 else:  # that speed at the recorded swing: the frequency
                     pl["frequency_hz"] = pl["speed_u0"] * u0 / (2 * math.pi * a_fsi) if a_fsi else None
-        unit = next((r for r in rows if r["scale"] == 1.0 and frequency_of(r) == 1.0 and r.get("replay")), None)
+        unit = next((r for r in rows if r["scale"] == 1.0 and frequency_of(r) == 1.0 and not r.get("evenness")
+                     and r.get("replay")), None)
         if unit is not None and ref.get("replay"):
             res["check"] = {k: unit["replay"][k] - ref["replay"][k] for k in ("enh_mean", "enh_tail", "Sh_mean_0")}
     return res
@@ -329,8 +362,8 @@ def stokes_layer(nu: float, f: float) -> float:
     return math.sqrt(2 * nu / (2 * math.pi * f))
 
 
-def _order(r: dict) -> tuple[float, float]:
-    return frequency_of(r), r["scale"]
+def _order(r: dict) -> tuple[float, float, float]:
+    return r.get("evenness", 0.0), frequency_of(r), r["scale"]
 
 
 def _crossing_lines(cr: dict, between: str, rows_name: str) -> list[str]:
@@ -364,7 +397,8 @@ def markdown(res: dict, command: str) -> str:
     d = res["head_diameter"]
     faster = any(frequency_of(r) != 1.0 for r in res["rows"])
     lines = [f"<!-- generated by {command} -->", "",
-             f"**The recorded motion at larger amplitudes{' and frequencies' if faster else ''}** ({_meshes(res)}; "
+             f"**The recorded motion at larger amplitudes{' and frequencies' if faster else ''}"
+             f"{', and reshaped along the tail' if any(r.get('evenness') for r in res['rows']) else ''}** ({_meshes(res)}; "
              f"Δt = {1e3 * res['dt']:g} ms{', over the frequency scale in the faster rows' if faster else ''}, "
              f"generalized-α; FSI: the free tail to {res['source_end']:g} s; prescribed: "
              f"the FSI's last period imposed at the scale, to {res['end']:g} s; the substrate replayed "
@@ -381,6 +415,12 @@ def markdown(res: dict, command: str) -> str:
         same = "the same Sh̄₀" if c["Sh_mean_0"] == 0 else f"Sh̄₀ {c['Sh_mean_0']:+.3g}"
         lines += ["", f"The check: prescribed × 1 against the FSI, ΔSh̄ {c['enh_mean']:+.3f} and ΔSh̄_tail "
                   f"{c['enh_tail']:+.3f} percentage points ({same})."]
+    if res.get("swing_share"):
+        sh = res["swing_share"]
+        first = next(iter(sh.values()))
+        lines += ["", "The tail's mean swing over its nodes, relative to the tip's: "
+                  f"{100 * first['recorded']:.0f} % as recorded; "
+                  + "; ".join(f"γ = {g}: {100 * v['imposed']:.0f} %" for g, v in sh.items()) + "."]
     nu, h = res.get("kinematic_viscosity"), res.get("fsi_interface_size")
     if faster and nu and h:  # how thin the oscillating flow's layer gets against the flow mesh
         freqs = [r["fsi"]["frequency"] for r in [res["reference"]] + res["rows"] if r.get("fsi", {}).get("frequency")]
@@ -422,6 +462,10 @@ def figure(res: dict, path: Path) -> Path:
             fast = sorted(family(done, "frequency"), key=lambda r: r["fsi"]["speed_u0"])
             axes[1].plot([r["fsi"]["speed_u0"] for r in fast], [r["replay"][key] for r in fast], mk + "--",
                          mfc="none", color=line.get_color(), label=f"prescribed, faster: {name}")
+        for g in sorted({r["evenness"] for r in done if r.get("evenness")}):
+            ev = sorted((r for r in done if r.get("evenness") == g), key=lambda r: r["fsi"]["speed_u0"])
+            axes[1].plot([r["fsi"]["speed_u0"] for r in ev], [r["replay"][key] for r in ev], mk + ":",
+                         mfc="none", ms=9, color=line.get_color(), label=f"prescribed, γ = {g:g}: {name}")
         ref = res["reference"].get("replay")
         if ref:
             axes[1].plot(res["reference"]["fsi"]["speed_u0"], ref[key], "x", ms=9, color=line.get_color(),
@@ -438,8 +482,10 @@ def figure(res: dict, path: Path) -> Path:
         ax.axhline(0, color="k", lw=0.5)
     import textwrap
 
+    reshaped = any(r.get("evenness") for r in res["rows"])
     fig.suptitle("stage 4b: the recorded tail motion, prescribed at larger amplitudes"
-                 + (" and frequencies" if faster else "") + "\n"
+                 + (" and frequencies" if faster else "") + (", and reshaped along the tail" if reshaped else "")
+                 + "\n"
                  + "\n".join(textwrap.wrap(_meshes(res).replace("`", ""), 150)), fontsize=8)
     fig.savefig(path, dpi=110)
     plt.close(fig)
@@ -469,6 +515,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--frequency-scales", default="",
                     help="comma-separated factors of the recorded frequency, at the recorded swing "
                     "(each run steps at --dt over its factor)")
+    ap.add_argument("--evenness", default="",
+                    help="comma-separated γ in (0, 1): rows of every scale with the swing reshaped along "
+                    "the tail (physics.tail_motion_evenness)")
     ap.add_argument("--dt", type=float, default=DEFAULT_DT, help="time step of every run at the recorded frequency [s]")
     ap.add_argument("--end", type=float, default=0.06, help="end time of each prescribed run [s]")
     ap.add_argument("--source-end", type=float, default=0.25, help="end time of the source FSI [s]")
@@ -494,7 +543,7 @@ def main(argv: list[str] | None = None) -> int:
             return 0
         res = run(_scales(a.scales), a.dt, a.end, None if a.no_replay else a.replay_end, a.source_end, a.runs,
                   a.jobs, a.reuse, a.fsi_h, a.mesh_motion_radius, a.mesh_stiffening,
-                  _scales(a.frequency_scales, "--frequency-scales"))
+                  _scales(a.frequency_scales, "--frequency-scales"), _scales(a.evenness, "--evenness"))
     except StudyError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2

@@ -125,7 +125,12 @@ def ensure_level(folder: Path, scene: str, sets: list[str], end: float, reuse: l
     for s in sets:
         cmd += ["--set", s]
     env = dict(os.environ, OMP_NUM_THREADS="1", MKL_NUM_THREADS="1", OPENBLAS_NUM_THREADS="1")
-    subprocess.run(cmd, check=True, env=env)
+    # the run's messages are passed on when it ends, and a failure carries them (exc.stderr)
+    done = subprocess.run(cmd, env=env, stderr=subprocess.PIPE, text=True)
+    if done.stderr:
+        sys.stderr.write(done.stderr)
+    if done.returncode:
+        raise subprocess.CalledProcessError(done.returncode, cmd, stderr=done.stderr)
     return folder, "run"
 
 

@@ -133,10 +133,16 @@ class PrescribedMotion:
     velocity on the interface — follow the prescribed velocity in the time scheme's own
     discrete sense (the liquid never flows through the moving wall). The solid's momentum
     equation is dropped: the flow answers a motion it does not cause.
+
+    ``evenness`` γ reshapes the swing along the tail: every bound value, and the matching
+    displacement, times w = (A_max / A)^γ, A the recorded transverse swing of its node (half its
+    range over the period, given to :meth:`bind`) and A_max the largest, the tip's. A node then
+    swings A_max^γ A^(1−γ): γ = 0 the recorded shape, γ → 1 the whole tail nearly as wide as the
+    tip, which keeps its own swing; the root, where A → 0, still does not move.
     """
 
     def __init__(self, states: np.ndarray, period: float, scale: float = 1.0,
-                 frequency_scale: float = 1.0) -> None:
+                 frequency_scale: float = 1.0, evenness: float = 0.0) -> None:
         states = np.asarray(states, dtype=float)
         if states.ndim != 2 or states.shape[0] < 3:
             raise ValueError(f"PrescribedMotion: expected states of shape (n >= 3, ndofs), got {states.shape}")
@@ -147,7 +153,13 @@ class PrescribedMotion:
         if not (np.isfinite(frequency_scale) and frequency_scale > 0):
             raise ValueError(f"PrescribedMotion: frequency_scale = {frequency_scale!r} is not allowed: "
                              "expected a factor > 0")
+        if not (np.isfinite(evenness) and 0 <= evenness < 1):
+            raise ValueError(f"PrescribedMotion: evenness = {evenness!r} is not allowed: expected 0 <= evenness < 1")
         self.states, self.scale, self.frequency_scale = states, float(scale), float(frequency_scale)
+        self.evenness = float(evenness)
+        #: the reshaping factor of each bound index, and the displacements it applies to
+        self.weights: np.ndarray | None = None
+        self.displacement_indices: np.ndarray | None = None
         #: the imposed period [s]: the recorded one over the frequency scale
         self.period = float(period) / self.frequency_scale
         #: the global indices whose values are prescribed (set by :meth:`bind`)
@@ -155,10 +167,28 @@ class PrescribedMotion:
         self._coef: np.ndarray | None = None
         self._states_coef: np.ndarray | None = None  # of every unknown (state), computed once
 
-    def bind(self, idx: np.ndarray) -> None:
-        """Interpolate the recorded values at the global indices ``idx`` (the solid's velocities)."""
+    def bind(self, idx: np.ndarray, swing: np.ndarray | None = None,
+             displacement_idx: np.ndarray | None = None) -> None:
+        """Interpolate the recorded values at the global indices ``idx`` (the solid's velocities).
+        With ``evenness`` > 0: ``swing``, the transverse swing [m] of each index's node, and
+        ``displacement_idx``, the displacement of the same node and component."""
         self.indices = np.asarray(idx, dtype=np.int64)
-        self._coef = np.fft.rfft(self.states[:, self.indices], axis=0) / self.states.shape[0]
+        self.weights = np.ones(self.indices.size)
+        if displacement_idx is not None:
+            self.displacement_indices = np.asarray(displacement_idx, dtype=np.int64)
+        if self.evenness > 0:
+            if swing is None or displacement_idx is None:
+                raise ValueError("PrescribedMotion.bind: evenness > 0 needs each node's swing and its "
+                                 "displacement indices")
+            swing = np.asarray(swing, dtype=float)
+            if swing.shape != self.indices.shape or self.displacement_indices.shape != self.indices.shape:
+                raise ValueError("PrescribedMotion.bind: swing and displacement_idx must match idx in shape")
+            top = float(swing.max()) if swing.size else 0.0
+            if not top > 0:
+                raise ValueError("PrescribedMotion.bind: the recording's tail does not swing; evenness "
+                                 "has nothing to reshape")
+            self.weights = (top / np.maximum(swing, 1e-12 * top)) ** self.evenness
+        self._coef = (np.fft.rfft(self.states[:, self.indices], axis=0) / self.states.shape[0]) * self.weights
 
     def _interpolate(self, coef: np.ndarray, t: float, derivative: bool = False) -> np.ndarray:
         """The real trigonometric interpolant of the phases (rfft coefficients ``coef``) at t, or
@@ -191,7 +221,9 @@ class PrescribedMotion:
         x, xdot = self._interpolate(coef, t), self._interpolate(coef, t, derivative=True)
         for y in (x, xdot):
             y[u_block] *= self.scale
-            y[self.indices] *= self.scale * self.frequency_scale
+            y[self.indices] *= self.scale * self.frequency_scale * self.weights
+            if self.displacement_indices is not None:
+                y[self.displacement_indices] *= self.weights
         return x, xdot
 
 
@@ -638,7 +670,10 @@ class FSIProblem:
                                  f"unknowns per state, this problem {self.ndofs}: not this mesh")
             elastic = np.setdiff1d(solid_dofs, rigid2)
             idx = np.concatenate([self.index(0, elastic), self.index(1, elastic)])
-            prescribed.bind(idx)
+            # each node's transverse swing over the recorded period (both components reshaped alike)
+            swing = 0.5 * np.ptp(prescribed.states[:, self.index(3, elastic)], axis=0)
+            prescribed.bind(idx, np.concatenate([swing, swing]),
+                            np.concatenate([self.index(2, elastic), self.index(3, elastic)]))
             fixed.append(idx)
         used1 = (np.unique(np.concatenate([g.dofs1.ravel() for g in self.groups if g.name in FLUID_GROUPS]))
                  if fluid is not None else np.zeros(0, int))
