@@ -155,10 +155,8 @@ def swing_share(sets: list[str]) -> dict:
     from streamer.fsi_model import build_fsi_model
 
     pm = build_fsi_model(load_scene(SCENE, sets)).problem.prescribed
-    half = pm.indices.size // 2  # the x then the y velocities of the same nodes
-    swing = 0.5 * np.ptp(pm.states[:, pm.displacement_indices[half:]], axis=0)
-    top = float(swing.max())
-    return {"recorded": float(swing.mean() / top), "imposed": float((pm.weights[half:] * swing).mean() / top)}
+    top = float(pm.swing.max())  # (each node's swing is bound twice, for x and y: the means are the nodes')
+    return {"recorded": float(pm.swing.mean() / top), "imposed": float((pm.weights * pm.swing).mean() / top)}
 
 
 def _tip(folder: Path, end: float, u0: float) -> dict:
@@ -270,7 +268,7 @@ def run(scales: list[float], dt: float = DEFAULT_DT, end: float = 0.06, replay_e
     d, u0 = base.geometry.head_diameter, base.boundaries.inlet_velocity
     runs = Path(runs)
     try:
-        load_scene(SCENE, source_sets(d, dt, source_end, h))
+        source_scene = load_scene(SCENE, source_sets(d, dt, source_end, h))
         for s, f, g in cases:  # every scene is valid before the first run starts
             load_scene(SCENE, source_sets(d, dt / f, end, h) + prescribed_keys(runs / "fsi", s, f, g)
                        + motion_keys(radius, stiffening))
@@ -309,7 +307,7 @@ def run(scales: list[float], dt: float = DEFAULT_DT, end: float = 0.06, replay_e
            "source_end": source_end, "replay_end": replay_end, "source": str(source),
            "mesh_motion_radius": RADIUS, "newton_tol": NEWTON_TOL, "fsi_h": h, "prescribed_motion_keys": motion_keys(radius, stiffening),
            "kinematic_viscosity": base.materials.fluid_viscosity / base.materials.fluid_density,
-           "fsi_interface_size": load_scene(SCENE, source_sets(d, dt, source_end, h)).numerics.interface_size,
+           "fsi_interface_size": source_scene.numerics.interface_size,
            "reference": ref, "rows": rows}
     if replay_end is not None:
         f, v_fsi, a_fsi = ref["fsi"]["frequency"], ref["fsi"]["speed_u0"], ref["fsi"]["amplitude"]

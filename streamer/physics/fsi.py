@@ -157,9 +157,11 @@ class PrescribedMotion:
             raise ValueError(f"PrescribedMotion: evenness = {evenness!r} is not allowed: expected 0 <= evenness < 1")
         self.states, self.scale, self.frequency_scale = states, float(scale), float(frequency_scale)
         self.evenness = float(evenness)
-        #: the reshaping factor of each bound index, and the displacements it applies to
+        #: the reshaping factor of each bound index, the displacements it applies to, and the
+        #: recorded swing [m] it was computed from (each set by :meth:`bind` when given)
         self.weights: np.ndarray | None = None
         self.displacement_indices: np.ndarray | None = None
+        self.swing: np.ndarray | None = None
         #: the imposed period [s]: the recorded one over the frequency scale
         self.period = float(period) / self.frequency_scale
         #: the global indices whose values are prescribed (set by :meth:`bind`)
@@ -176,11 +178,13 @@ class PrescribedMotion:
         self.weights = np.ones(self.indices.size)
         if displacement_idx is not None:
             self.displacement_indices = np.asarray(displacement_idx, dtype=np.int64)
+        if swing is not None:
+            self.swing = np.asarray(swing, dtype=float)
         if self.evenness > 0:
-            if swing is None or displacement_idx is None:
+            if self.swing is None or displacement_idx is None:
                 raise ValueError("PrescribedMotion.bind: evenness > 0 needs each node's swing and its "
                                  "displacement indices")
-            swing = np.asarray(swing, dtype=float)
+            swing = self.swing
             if swing.shape != self.indices.shape or self.displacement_indices.shape != self.indices.shape:
                 raise ValueError("PrescribedMotion.bind: swing and displacement_idx must match idx in shape")
             top = float(swing.max()) if swing.size else 0.0
