@@ -27,3 +27,12 @@ MESH_INTERFACE = 5.0e-6
 MESH_BIOFILM = 6.67e-6
 #: inlet velocities of Table 1 [m/s]
 VELOCITIES = (0.10, 0.15, 0.20, 0.25, 0.30, 0.35, 0.40, 0.45)
+#: "the regions close to the tip of moving structure can reach very significant mass transfer
+#: increase of 50–135%" (Fig. 5 discussion)
+LOCAL_INCREASE_NEAR_TIP = (0.50, 1.35)
+#: the standard case's inlet velocity [m/s] (Table 1; the case of Figs. 2–6)
+U0_STANDARD = 0.40
+#: the tail's frequency as the Fig. 2 caption's time stamps give it: the tip moves downwards for
+#: half an oscillation period from 0.8137 to 0.8159 s, so T = 2 × 2.2 ms [Hz]. Not stated in the
+#: text; a reading of the caption (three digits of time, so ± 5 %).
+TAIL_FREQUENCY_HZ = 1.0 / (2 * (0.8159 - 0.8137))
