@@ -58,3 +58,12 @@ def test_reproduce_with_a_bad_only_exits_2_and_writes_nothing(tmp_path, capsys):
     assert "fig7" in capsys.readouterr().err and not (tmp_path / "r").exists()
     assert main(["reproduce", "--workers", "0", "--out", str(tmp_path / "r"), "--quiet"]) == 2
     assert not (tmp_path / "r").exists()
+
+
+def test_the_quick_report_says_what_it_is_before_its_numbers(tmp_path):
+    from verification.studies import QUICK_PREFACE, reproduce
+
+    text = reproduce(tmp_path / "r", preset="quick", quiet=True, only="1")
+    head, _, rest = text.partition(QUICK_PREFACE)
+    assert rest and "## Stage 1" in rest and "## Stage" not in head
+    assert "wall time in this run" in rest

@@ -181,8 +181,14 @@ def run(out: Path, quick: bool = True, quiet: bool = False, work_precision: bool
                   f"{runs['replay_wall_s']:.0f} s). Tip: amplitude {1e6 * (tip['amplitude'] or float('nan')):.1f} µm at "
                   f"{tip['frequency'] or float('nan'):.1f} Hz ({'periodic' if tip['periodic'] else 'not periodic yet'})."
                   + (" (Both runs read back from the case cache, where an earlier run of this command "
-                     "left them; the wall times are theirs.)" if runs["cached"] else ""), "",
-                  paper_table(nb), ""]
+                     "left them: the wall times are theirs, not this run's.)" if runs["cached"] else ""), ""]
+        if quick:
+            lines += ["On the quick preset's meshes and after its short replay, the table below is "
+                      "not the paper's comparison: Sh̄₀ is far from converged on the coarse flow "
+                      "mesh, and the enhancement is that of a transient. It shows that the chain "
+                      "runs and what it measures; the converged numbers are in the project's "
+                      "results table (`lessons/generated/results.md`).", ""]
+        lines += [paper_table(nb), ""]
         lines += [f"![{p.stem}]({p.name})" for p in figs if p.stem in wanted]
     if "fig7" in wanted:
         from . import stage4b_fig7

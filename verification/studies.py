@@ -64,7 +64,7 @@ def run_stage(stage: str, out: Path, quick: bool = True, quiet: bool = False,
     t0 = time.perf_counter()
     text = shift_headings(mod.run(folder, quick=quick, quiet=quiet, work_precision=work_precision,
                                   **options))
-    text += f"\n\n_Stage {stage} study: {time.perf_counter() - t0:.1f} s wall time._\n"
+    text += f"\n\n_Stage {stage} study: {time.perf_counter() - t0:.1f} s wall time in this run._\n"
     (folder / "report.md").write_text(text)
     return text
 
@@ -90,6 +90,19 @@ def parse_only(only: str | None) -> tuple[list[str], set[str] | None]:
     return chosen, (figures if "4b" not in items and figures else None)
 
 
+#: what the quick preset's report is, said before its numbers
+QUICK_PREFACE = """!!! warning "The quick preset: a check that every stage runs, not the paper's numbers"
+    Stages 1 and 2 and the moving-mesh manufactured solutions are verified here as in the full
+    preset, on fewer levels. Stages 3 and 4b run on coarse meshes and for a fraction of a second:
+    their Sherwood numbers are far from converged (on stage 4b's quick flow mesh, which does not
+    resolve the head's boundary layer, Sh̄₀ comes out well above the paper's 25.7), and the moving
+    streamer's enhancement is the start of a transient, not its periodic state. The project's
+    results at the paper's resolution, beside the paper's, are in the one results table
+    (`lessons/generated/results.md`, on the site's reproduction page). Each stage's wall time
+    below is the work this run did; work read back from a cache is named as such.
+"""
+
+
 def reproduce(out: Path, preset: str = "quick", quiet: bool = False, only: str | None = None,
               scheduler: str | None = None, workers: int | None = None) -> str:
     """Run every stage that exists (quick or full), or those ``only`` names (stages, or the
@@ -102,6 +115,8 @@ def reproduce(out: Path, preset: str = "quick", quiet: bool = False, only: str |
     command = f"streamer reproduce --preset {preset}" + (f" --only {only}" if only else "")
     parts = [f"# streamer reproduction report (preset: {preset})\n",
              f"Made by `{command}`. Every number below was computed by this run.\n"]
+    if quick:
+        parts.append(QUICK_PREFACE)
     for st in stages:
         opts = {}
         if st == "4b":
