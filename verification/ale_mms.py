@@ -74,13 +74,13 @@ def manufactured(field: str, D: float = 0.05, velocity=(1.0, 0.5), k: float = 1.
 
 
 def run(ms, n: int, order: int, dt: float, t_end: float, motion: Motion | None, curved: bool,
-        supg: bool = True) -> dict:
+        supg: bool = True, form: str = "convective") -> dict:
     """Solve on the moving n × n mesh to ``t_end``; L² and max errors at t_end (deformed mesh)."""
     mesh = square_mesh(n, curved)
     kin = Kinetics("monod", ms.reaction_params["k"], ms.reaction_params["K"])
     tr = ALETransport(mesh, order=order, diffusivity=ms.D, kinetics=kin,
                       dirichlet={"boundary": lambda x, t: ms.c(x, t)}, time_dependent_dirichlet=True,
-                      source=lambda x, t: ms.source(x, t), supg=supg, tol=1e-12)
+                      source=lambda x, t: ms.source(x, t), supg=supg, tol=1e-12, form=form)
     X = tr.nodes0
     dof0 = tr.reference.basis.doflocs
     state = tr.initial_state(ms.c(dof0, 0.0), dt=dt)
@@ -96,34 +96,35 @@ def run(ms, n: int, order: int, dt: float, t_end: float, motion: Motion | None, 
     err = b.interpolate(c) - ms.c(np.asarray(b.global_coordinates()), state.t)
     l2 = float(np.sqrt(np.sum(err**2 * b.dx)))
     ref = float(np.sqrt(np.sum(ms.c(np.asarray(b.global_coordinates()), state.t) ** 2 * b.dx)))
-    return {"n": n, "h": 1.0 / n, "order": order, "dt": dt, "steps": steps, "curved": curved,
+    return {"n": n, "h": 1.0 / n, "order": order, "dt": dt, "steps": steps, "curved": curved, "form": form,
             "l2": l2, "l2_relative": l2 / ref, "wall_s": time.perf_counter() - t0}
 
 
 def space_study(order: int, ns=(8, 16, 32), dt: float = 2.5e-3, t_end: float = 0.1,
-                curved: bool = True, motion: Motion = Motion()) -> dict:
+                curved: bool = True, motion: Motion = Motion(), form: str = "convective") -> dict:
     ms = manufactured(SPACE_FIELD)
-    rows = [run(ms, n, order, dt, t_end, motion, curved) for n in ns]
+    rows = [run(ms, n, order, dt, t_end, motion, curved, form=form) for n in ns]
     h = [r["h"] for r in rows]
     e = [r["l2"] for r in rows]
-    return {"kind": "space", "element_order": order, "curved": curved, "rows": rows,
+    return {"kind": "space", "element_order": order, "curved": curved, "form": form, "rows": rows,
             "observed_order": observed_order(h, e), "expected_order": order + 1}
 
 
-def time_study(dts=(0.04, 0.02, 0.01), n: int = 4, t_end: float = 0.4, motion: Motion = Motion()) -> dict:
+def time_study(dts=(0.04, 0.02, 0.01), n: int = 4, t_end: float = 0.4, motion: Motion = Motion(),
+               form: str = "convective") -> dict:
     ms = manufactured(TIME_FIELD)
-    rows = [run(ms, n, 2, dt, t_end, motion, curved=False) for dt in dts]
-    return {"kind": "time", "element_order": 2, "curved": False, "rows": rows,
+    rows = [run(ms, n, 2, dt, t_end, motion, curved=False, form=form) for dt in dts]
+    return {"kind": "time", "element_order": 2, "curved": False, "form": form, "rows": rows,
             "observed_order": observed_order([r["dt"] for r in rows], [r["l2"] for r in rows]),
             "expected_order": 2}
 
 
 def constant_check(n: int = 8, dt: float = 0.05, steps: int = 10, curved: bool = True,
-                   motion: Motion = Motion(amplitude=0.1)) -> float:
+                   motion: Motion = Motion(amplitude=0.1), form: str = "convective") -> float:
     """max |c − 1| after ``steps`` steps of c ≡ 1 on the moving mesh (convection, no reaction)."""
     mesh = square_mesh(n, curved)
     tr = ALETransport(mesh, order=2, diffusivity=0.01, dirichlet={"boundary": 1.0}, tol=1e-13,
-                      shock_capturing=True)
+                      shock_capturing=True, form=form)
     state = tr.initial_state(np.ones(tr.ndofs), dt=dt)
     for _ in range(steps):
         d = motion.displacement(tr.nodes0, state.t + dt)

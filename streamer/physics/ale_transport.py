@@ -20,11 +20,31 @@ reassembled on the current configuration)
   (:func:`streamer.solvers.stepping.bdf_weights`). The discrete mesh velocity is the *same*
   BDF derivative of the nodal positions, interpolated with the geometry's shape functions, so
   the time derivative and the mesh velocity are consistent with each other.
-* This is the non-conservative ALE form. A uniform field stays uniform to round-off under any
+* By default (``form="convective"``) this is the non-conservative ALE form. A uniform field stays uniform to round-off under any
   mesh motion (the geometric conservation law for constants holds by construction: the BDF
   weights sum to zero and the gradient of a constant is zero; test_ale_transport guards it).
   Mass is conserved only to the discretisation error; the coupled model reports the global
   balance inflow − outflow − uptake − d/dt ∫ c at every step.
+* ``form="conservative"``: the conservative ALE form ∂(Jc)/∂t|_χ + J ∇·(c (b − w)) − … in its
+  weak form,
+
+      Σ_k a_k ∫_{Ω^k} c^k φ_i − ∫ c (b − w̄)·∇φ_i + ∮ c (b − w̄)·n φ_i + ∫ D∇c·∇φ_i + ∫ R φ_i = ∫ f φ_i,
+
+  the storage the BDF combination of ∫ c φ_i on each level's own configuration. Summed over all
+  test functions (Σφ_i = 1, Σ∇φ_i = 0) it is the global balance
+  BDF(∫c) + ∮ c b·n + ∫ R − ∫ f = 0 exactly, whatever ∇·b: the step keeps its residual
+  (``hist["residual"]``) and the diagnostics take their consistent fluxes from it. The
+  mesh-velocity flux satisfies the discrete GCL: Σ_k a_k y^k = a0 (y^{n+1} − y^n) − a2 (y^n − y^{n−1})
+  and each difference of y = ∫_{Ω(t)} φ_i over the straight path between two configurations is
+  exactly Δt ∫_{Ω(mid)} φ_i ∇·w (J is quadratic in t in 2D, so the midpoint rule is exact; the
+  spatial rule, degree 2·order + 1, is exact for c ≡ 1), so the w̄-flux is
+  a0 Δt_n Q(X_{n+½}, w_n) − a2 Δt_{n−1} Q(X_{n−½}, w_{n−1}) (:meth:`ALETransport.gcl_operator`):
+  c ≡ 1 with b = 0 stays 1 to round-off on any motion and step sequence. In the material (the
+  biofilm) b = w̄: no flux, each element keeps its substrate as it deforms (a compressed tail
+  concentrates it). SUPG weighs the strong conservative residual ∂_t c|_χ + (b − w)·∇c + c ∇·b
+  − ∇·(D∇c) + R − f (the c ∇·b term added; the lagged crosswind viscosity keeps the convective
+  strong residual). Cost per step: one more assembly on the midpoint configuration (the
+  previous one is kept) and the flux operator; a replayed phase keeps them with its problem.
 * SUPG is consistent on the moving mesh: its test function τ (b − w)·∇v weighs the whole
   residual, the ALE time derivative included; so does the shock-capturing residual.
 * Shock capturing in time is *lagged*: the crosswind viscosity ν_K of a step is evaluated from
@@ -189,6 +209,9 @@ class ALETransport:
     dc_scale: float | None = None
     #: the shock-capturing limiter's ramp r (see TransportProblem), the same for every step
     dc_ramp: float = 0.0
+    #: "convective" (the non-conservative ALE form) or "conservative" (∂(Jc)/∂t + ∇·(c(b − w)),
+    #: with the discrete geometric conservation law; see the module docstring)
+    form: str = "convective"
     timings: dict = field(default_factory=lambda: {"assembly_s": 0.0, "solve_s": 0.0, "steps": 0})
 
     def __post_init__(self):
@@ -205,6 +228,8 @@ class ALETransport:
         self._mat_nodes = np.unique(geo.element_dofs[:, self._mat])
         self.newton = NewtonSolver(self.solver, tol=self.tol, maxit=20)
         self._cache: dict = {}
+        if self.form not in ("convective", "conservative"):
+            raise ValueError(f"ALETransport: form = {self.form!r}; expected 'convective' or 'conservative'")
 
     # ------------------------------------------------------------------ configurations
     @property
@@ -271,9 +296,12 @@ class ALETransport:
         return out
 
     # ------------------------------------------------------------------ one step
-    def _configuration(self, d_new, velocity, node_velocity, t_new):
-        """(problem at t_new, effective nodal velocity or None) on the configuration d_new."""
+    def _configuration(self, d_new, velocity, node_velocity, t_new, extras: dict | None = None):
+        """(problem at t_new, effective nodal velocity or None) on the configuration d_new.
+        ``extras`` (a dict) receives what the conservative form needs: the geometry basis, w
+        and b at the quadrature points, the velocity as given (callable or nodal)."""
         nodal = None
+        given = velocity
         mesh = self.deformed_mesh(d_new)
         gb = self.geometry_basis(mesh)
         w = self.mesh_velocity_at_qp(gb, node_velocity)
@@ -289,7 +317,152 @@ class ALETransport:
         # P2 geometry, P1 on straight): built once per configuration
         same = type(gb.elem) is type(lagrange_element(mesh, self.order))
         pr = self.problem_at(mesh, conv if np.any(conv) else None, t_new, basis=gb if same else None)
+        if extras is not None:
+            extras.update(gb=gb, w=w, conv=conv, given=given, nodal=nodal, t=t_new)
         return pr, nodal
+
+    # ------------------------------------------------------------------ conservative form
+    def _fluid_indicator(self, nqp: int) -> np.ndarray:
+        return np.repeat((~self._mat).astype(float)[:, None], nqp, axis=1)
+
+    def _boundary_facets(self, mesh):
+        """(FacetBasis of the transport element on the boundary facets, its geometry twin), kept
+        while the boundary nodes do not move (the trace, normal and ds depend on them only)."""
+        from skfem import FacetBasis
+
+        facets = self.mesh.boundary_facets()
+        nodes = self._boundary_nodes()
+        key = np.asarray(mesh.doflocs)[:, nodes].tobytes()
+        hit = self.__dict__.get("_bnd_basis")
+        if hit is not None and hit[0] == key:
+            return hit[1], hit[2]
+        fb = FacetBasis(mesh, lagrange_element(mesh, self.order), facets=facets,
+                        intorder=2 * self.order + 4)
+        fg = fb.with_element(_geometry_element(self.mesh))
+        self._bnd_basis = (key, fb, fg)
+        return fb, fg
+
+    def _facet_fluid(self, fb) -> np.ndarray:
+        """1 on boundary facets of fluid elements, 0 on those of material elements (nf, nq)."""
+        return np.repeat((~self._mat[fb.tind]).astype(float)[:, None], fb.X.shape[1], axis=1)
+
+    def _boundary_nodes(self) -> np.ndarray:
+        """The geometry nodes on the boundary facets."""
+        if "_bnd_nodes" not in self.__dict__:
+            geo = Basis(self.mesh, _geometry_element(self.mesh), intorder=1)
+            self._bnd_nodes = geo.get_dofs(self.mesh.boundary_facets()).all()
+        return self._bnd_nodes
+
+    def _bnd_moves(self, node_velocity) -> bool:
+        return bool(np.any(node_velocity[:, self._boundary_nodes()] != 0.0))
+
+    def gcl_operator(self, d_a: np.ndarray, d_b: np.ndarray, dt: float) -> sp.csr_matrix:
+        """Q_ij = ∫_{Ω(X_m)} χ_f φ_j w·∇φ_i − ∮_{∂Ω(X_m)} χ_f φ_j w·n φ_i on the midpoint
+        configuration X_m of the straight path from ``d_a`` to ``d_b`` (2, n_nodes) with its
+        velocity w = (d_b − d_a)/Δt, χ_f the indicator of the non-material elements.
+
+        Along that path J(t) is quadratic in t at every quadrature point, so d/dt ∫ φ_i dx is
+        linear and the midpoint rule integrates it exactly: Δt · Q 1 = −(∫_{Ω(b)} φ_i − ∫_{Ω(a)} φ_i)
+        (with the spatial quadrature exact for c ≡ 1: degree ≤ 2·order + 1) — the discrete GCL."""
+        from skfem import FacetBasis
+
+        wn = (np.asarray(d_b) - np.asarray(d_a)) / dt
+        mid = self.deformed_mesh(0.5 * (np.asarray(d_a) + np.asarray(d_b)))
+        gb = self.geometry_basis(mid)
+        same = type(gb.elem) is type(lagrange_element(mid, self.order))
+        basis = gb if same else Basis(mid, lagrange_element(mid, self.order), quadrature=gb.quadrature)
+        wq = self.mesh_velocity_at_qp(gb, wn)
+        chi = self._fluid_indicator(basis.X.shape[1])
+        from skfem import BilinearForm, asm
+        from skfem.helpers import dot, grad
+
+        Q = asm(BilinearForm(lambda u, v, w: w["chi"] * u * dot(w["w"], grad(v))), basis, w=wq, chi=chi)
+        if self._bnd_moves(wn):
+            fb = FacetBasis(mid, lagrange_element(mid, self.order), facets=self.mesh.boundary_facets(),
+                            intorder=2 * self.order + 4)
+            fg = fb.with_element(_geometry_element(self.mesh))
+            wf = np.array([np.asarray(fg.interpolate(wn[k])) for k in range(2)])
+            chif = self._facet_fluid(fb)
+            Q = Q - asm(BilinearForm(lambda u, v, w: w["chi"] * u * dot(w["w"], w.n) * v), fb, w=wf, chi=chif)
+        return Q.tocsr()
+
+    def _divergence_at_qp(self, ex: dict) -> np.ndarray:
+        """∇·b of the material velocity at the quadrature points of the new configuration."""
+        gb, given = ex["gb"], ex["given"]
+        if ex["nodal"] is not None:
+            return sum(np.asarray(gb.interpolate(ex["nodal"][k]).grad[k]) for k in range(2))
+        if callable(given):  # central differences of the given field
+            xq = np.asarray(gb.global_coordinates())
+            h = 1e-6 * float(np.ptp(self.nodes0, axis=1).max())
+            out = np.zeros(xq.shape[1:])
+            for k in range(2):
+                e = np.zeros((2, 1, 1))
+                e[k] = h
+                bp = np.asarray(given(xq + e, ex["t"]), float) * np.ones(self.qp_shape)
+                bm = np.asarray(given(xq - e, ex["t"]), float) * np.ones(self.qp_shape)
+                out += (bp[k] - bm[k]) / (2 * h)
+            return out
+        return np.zeros(self.qp_shape[1:])
+
+    def conservative_operator(self, pr: TransportProblem, ex: dict) -> sp.csr_matrix:
+        """What turns the convective form of ``pr`` into the conservative one on Ω^{n+1}, with the
+        mesh velocity w^{n+1} (the BDF one) in the fluid:
+
+            E1_ij = −∫ φ_j (conv + χ_f w)·∇φ_i − ∫ φ_i conv·∇φ_j + ∫ τ (conv·∇φ_i) φ_j ∇·b
+                    + ∮ χ_f φ_j (conv + w)·n φ_i
+
+        (conv = b − w, 0 in the material; the first two undo ``pr``'s Galerkin convection and
+        put the flux form in its place; the third is SUPG's share of the strong conservative
+        residual, c ∇·b; the last the boundary flux). The step replaces w by the GCL's mesh
+        velocity with :meth:`gcl_operator`."""
+        from skfem import BilinearForm, asm
+        from skfem.helpers import dot, grad
+
+        basis, conv, wq = pr.basis, ex["conv"], ex["w"]
+        nq = basis.X.shape[1]
+        chi = self._fluid_indicator(nq)
+        a = conv + chi[None] * wq
+        tau = np.zeros(basis.dx.shape) if pr._tau_qp is None else pr._tau_qp
+        divb = self._divergence_at_qp(ex) * chi if pr._tau_qp is not None else np.zeros(basis.dx.shape)
+        E = asm(BilinearForm(lambda u, v, w: -u * dot(w["a"], grad(v)) - v * dot(w["cv"], grad(u))
+                             + w["tau"] * dot(w["cv"], grad(v)) * u * w["divb"]),
+                basis, a=a, cv=conv, tau=tau, divb=divb)
+        # boundary flux ∮ χ_f c b·n φ_i with b = conv + w the material velocity there
+        given = ex["given"]
+        fb, fg = self._boundary_facets(pr.mesh)
+        if ex["nodal"] is not None:
+            bf = np.array([np.asarray(fg.interpolate(ex["nodal"][k])) for k in range(2)])
+        elif callable(given):
+            xf = np.asarray(fb.global_coordinates())
+            bf = np.asarray(given(xf, ex["t"]), float) * np.ones((2,) + xf.shape[1:])
+        elif given is None:
+            bf = np.zeros((2,) + fb.dx.shape)
+        else:
+            raise ValueError("the conservative ALE form needs the velocity as nodal values or a "
+                             "callable (its boundary flux), not at quadrature points")
+        chif = self._facet_fluid(fb)
+        if np.any(bf):
+            E = E + asm(BilinearForm(lambda u, v, w: w["chi"] * u * dot(w["b"], w.n) * v), fb, b=bf, chi=chif)
+        return E.tocsr()
+
+    def galerkin_mass_times(self, x: np.ndarray) -> np.ndarray:
+        """M(d) c for a state vector x = [c, d]: the Galerkin mass on the configuration d (the
+        quadrature of the problems), i.e. (∫_{Ω(d)} c_h φ_i)_i."""
+        from skfem import BilinearForm, asm
+
+        c, d = self.split(x)
+        mesh = self.deformed_mesh(d)
+        basis = Basis(mesh, lagrange_element(mesh, self.order), intorder=self.intorder or 2 * self.order + 1)
+        return asm(BilinearForm(lambda u, v, w: u * v), basis) @ c
+
+    @staticmethod
+    def bdf_coefficients(state: State, dt: float, scheme: str = "bdf2") -> tuple[float, float, float]:
+        """(a0, a1, a2) with ∂_t y_{n+1} ≈ a0 y_{n+1} + a1 y_n + a2 y_{n−1}: the weights of
+        :func:`~streamer.solvers.stepping.bdf_weights` (a2 = 0 for BDF1 and at the start)."""
+        if scheme == "bdf1" or state.previous is None:
+            return 1.0 / dt, -1.0 / dt, 0.0
+        w = dt / (state.t - state.previous[0])
+        return (1.0 + 2.0 * w) / ((1.0 + w) * dt), -(1.0 + w) / dt, w * w / ((1.0 + w) * dt)
 
     @staticmethod
     def crosswind_matrix(problem: TransportProblem, c: np.ndarray, t: float,
@@ -338,16 +511,35 @@ class ALETransport:
         rate = c0 * x_guess + xh
         node_velocity = rate[self.ndofs:].reshape(2, self.n_nodes)
         nodal = None
+        cons = self.form == "conservative"
         cached = self._cache.get(cache_key) if cache_key is not None else None
         if cached is not None:
-            pr, nodal = cached
+            pr, nodal, E, Q_new = cached
         else:
-            pr, nodal = self._configuration(d_new, velocity, node_velocity, t_new)
+            ex = {} if cons else None
+            pr, nodal = self._configuration(d_new, velocity, node_velocity, t_new, ex)
+            E = Q_new = None
+            if cons:
+                E, Q_new = self._conservative_step_operator(pr, ex, state, dt, d_new, scheme)
             if cache_key is not None:
-                self._cache[cache_key] = (pr, nodal)
+                self._cache[cache_key] = (pr, nodal, E, Q_new)
         newton = newton or self.newton
         ch = xh[: self.ndofs]
         M = pr.mass_matrix()
+        mass_hist = mc_n = None
+        if cons:  # the time derivative of ∫ c φ_i: Σ_k a_k M^k c^k (module docstring)
+            a0, a1, a2 = self.bdf_coefficients(state, dt, scheme)
+            hist = state.hist or {}
+            mc_n = hist.get("mass_c")
+            if mc_n is None:
+                mc_n = self.galerkin_mass_times(state.x)
+            mass_hist = a1 * mc_n
+            if a2:
+                mc_p = hist.get("mass_c_prev")
+                if mc_p is None:
+                    mc_p = self.galerkin_mass_times(state.previous[1])
+                mass_hist = mass_hist + a2 * mc_p
+            M = (pr.M_supg.tocsr() if pr.M_supg is not None else None)
         K_dc = None
         if pr.shock_capturing_active:  # lagged crosswind viscosity (module docstring)
             c_n = self.split(state.x)[0]
@@ -364,8 +556,15 @@ class ALETransport:
         def fun(c, jac):
             dcdt = c0 * c + ch
             with pr.shock_capturing_off():
-                r = M @ dcdt + pr.residual(c, t_new, dcdt)
-                J = (c0 * M + pr.jacobian(c, t_new, dcdt, dcdt_dc=c0)) if jac else None
+                if cons:
+                    r = pr.M @ (c0 * c) + mass_hist + E @ c + pr.residual(c, t_new, dcdt)
+                    J = (c0 * pr.M + E + pr.jacobian(c, t_new, dcdt, dcdt_dc=c0)) if jac else None
+                    if M is not None:  # SUPG's share of the time derivative (nodal, at t_new)
+                        r = r + M @ dcdt
+                        J = None if J is None else J + c0 * M
+                else:
+                    r = M @ dcdt + pr.residual(c, t_new, dcdt)
+                    J = (c0 * M + pr.jacobian(c, t_new, dcdt, dcdt_dc=c0)) if jac else None
             if K_dc is not None:
                 r = r + K_dc @ c
                 J = None if J is None else J + K_dc
@@ -383,4 +582,30 @@ class ALETransport:
         new.info = {"newton_iterations": rep.iterations, "factorizations": rep.factorizations}
         new.hist = {"c0": c0, "ch": ch, "dcdt": c0 * c + ch, "node_velocity": node_velocity,
                     "velocity_nodes": nodal, "crosswind": K_dc}
+        if cons:
+            # the step's discrete residual at the solution, on every DOF: summed over all test
+            # functions it is the global balance (the diagnostics use it as the consistent flux)
+            new.hist.update(mass_c=pr.M @ c, mass_c_prev=mc_n, gcl_q=Q_new, residual=fun(c, False)[0])
         return new, pr, new.info
+
+    def _conservative_step_operator(self, pr, ex, state, dt, d_new, scheme):
+        """(E, Q_new): the flux operator of the conservative form for this step, E = E1 − (the
+        w^{n+1} part) + the GCL's mesh-velocity part, and the midpoint operator Q of this step
+        (kept for the next step's BDF2). The mesh-velocity flux is the time quadrature
+
+            a0 Δt_n Q(X_{n+½}, w_n) − a2 Δt_{n−1} Q(X_{n−½}, w_{n−1}),
+
+        the BDF combination a0 (y^{n+1} − y^n) − a2 (y^n − y^{n−1}) of exact integrals over the
+        straight paths between the configurations: Σ_k a_k ∫_{Ω^k} φ_i is reproduced exactly."""
+        a0, a1, a2 = self.bdf_coefficients(state, dt, scheme)
+        d_n = self.split(state.x)[1]
+        E = self.conservative_operator(pr, ex)
+        Q_new = self.gcl_operator(d_n, d_new, dt)
+        E = E + (a0 * dt) * Q_new
+        if a2:
+            t_prev, x_prev = state.previous
+            Q_prev = (state.hist or {}).get("gcl_q")
+            if Q_prev is None:
+                Q_prev = self.gcl_operator(self.split(x_prev)[1], d_n, state.t - t_prev)
+            E = E - (a2 * (state.t - t_prev)) * Q_prev
+        return E.tocsr(), Q_new

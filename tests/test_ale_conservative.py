@@ -1,0 +1,160 @@
+"""Stage 4b: the conservative ALE form of the moving-mesh transport (ALETransport(form=
+"conservative")): a closed box keeps its substrate, a uniform field stays uniform (the discrete
+GCL), the manufactured-solution orders are those of the convective form, and corrupting the GCL's
+time quadrature, the mesh velocity or the conservative time derivative is seen.
+
+The box: the unit square, its interior nodes moved by a swirling motion (curved P2 elements
+when ``curved``), no Dirichlet data (natural boundaries everywhere), a divergence-free
+flow with b·n = 0 on the walls, no reaction. The total ∫_Ω(t) c dx can change only by round-off
+and the solver's tolerance (Newton to 10⁻¹³ relative): the tests allow 10⁻¹² relative.
+"""
+
+import numpy as np
+import pytest
+
+from streamer.physics import ale_transport as at
+from verification import ale_mms
+
+BAND = 0.15  # observed order = design order ± 0.15
+#: the steps of the box runs: equal steps, a jump up, a jump down (variable-step BDF2)
+STEPS = (0.05, 0.05, 0.03, 0.07, 0.05, 0.02, 0.05, 0.05)
+
+
+def box_flow(x, t):
+    """A divergence-free flow with b = 0 on the walls of the unit square (stream function
+    sin²(πx) sin²(πy)), turning with time."""
+    X, Y = x[0], x[1]
+    s = 1.0 + 0.5 * np.sin(3.0 * t)
+    return s * np.array([np.sin(np.pi * X) ** 2 * np.sin(2 * np.pi * Y),
+                         -np.sin(2 * np.pi * X) * np.sin(np.pi * Y) ** 2])
+
+
+class SwirlMotion:
+    """Interior motion whose displacement gradient has rank 2 (the two components with their
+    own shape and phase): along a straight path the element areas are then really quadratic in
+    time. (verification.ale_mms.Motion moves every node in one direction, so its areas are
+    linear in time and any time quadrature of the mesh velocity satisfies the GCL.)"""
+
+    def __init__(self, amplitude=0.08, period=1.0):
+        self.a, self.T = amplitude, period
+
+    def displacement(self, X, t):
+        w = 2 * np.pi / self.T
+        return self.a * np.array([np.sin(np.pi * X[0]) * np.sin(np.pi * X[1]) * np.sin(w * t),
+                                  np.sin(2 * np.pi * X[0]) * np.sin(np.pi * X[1]) * np.sin(w * t + 1.0)])
+
+
+def _box(order, curved, form, velocity, c_init, scheme="bdf2", motion=SwirlMotion(),
+         shock_capturing=False):
+    mesh = ale_mms.square_mesh(6, curved)
+    tr = at.ALETransport(mesh, order=order, diffusivity=0.01, tol=1e-13, form=form,
+                         shock_capturing=shock_capturing)
+    c0 = c_init(tr.reference.basis.doflocs)
+    state = tr.initial_state(c0, dt=STEPS[0])
+    total0 = float((tr.reference.M @ c0).sum())
+    totals, dev = [], []
+    for dt in STEPS:
+        d = motion.displacement(tr.nodes0, state.t + dt)
+        state, pr, _ = tr.step(state, dt, d, velocity, scheme=scheme)
+        c = tr.split(state.x)[0]
+        totals.append(float((pr.M @ c).sum()))
+        dev.append(float(np.max(np.abs(c - c0))))
+    return np.abs(np.array(totals) / total0 - 1.0), np.array(dev), tr
+
+
+def _bumpy(x):
+    return 1.0 + 0.5 * np.sin(3.0 * x[0]) * np.cos(2.0 * x[1])
+
+
+@pytest.mark.parametrize("scheme", ["bdf1", "bdf2"])
+@pytest.mark.parametrize("order, curved", [(1, False), (2, False), (1, True), (2, True)])
+def test_closed_box_keeps_its_substrate(order, curved, scheme):
+    err, _, _ = _box(order, curved, "conservative", box_flow, _bumpy, scheme)
+    assert err.max() <= 1e-12, err
+
+
+def test_closed_box_with_shock_capturing_keeps_its_substrate():
+    """The crosswind term and SUPG are Σ_i-free (∇Σφ_i = 0): conservation is kept (P2, whose
+    degree-5 rule has positive weights)."""
+    err, _, _ = _box(2, True, "conservative", box_flow, _bumpy, shock_capturing=True)
+    assert err.max() <= 1e-12, err
+
+
+def test_the_convective_form_does_not_keep_it():
+    """The same box in the non-conservative form loses or gains substrate at the level of its
+    time-discretisation error (measured 7·10⁻⁴ relative): the box test can fail."""
+    err, _, _ = _box(2, True, "convective", box_flow, _bumpy)
+    assert err.max() > 1e-6, err
+
+
+@pytest.mark.parametrize("scheme", ["bdf1", "bdf2"])
+@pytest.mark.parametrize("order, curved", [(1, False), (2, True)])
+def test_uniform_field_stays_uniform(order, curved, scheme):
+    """The discrete GCL: c ≡ 1 with b = 0 under the motion (every node a fluid node, natural
+    boundaries) stays 1, also across step changes."""
+    _, dev, _ = _box(order, curved, "conservative", None, lambda x: np.ones(x.shape[1]), scheme)
+    assert dev.max() <= 1e-12, dev
+
+
+def test_uniform_field_with_flow_and_dirichlet_data_stays_uniform():
+    """ale_mms.constant_check: constant convection, SUPG, crosswind, Dirichlet c = 1 around."""
+    assert ale_mms.constant_check(n=6, steps=6, form="conservative") < 1e-12
+
+
+def test_a_gcl_on_the_end_configuration_breaks_uniformity(monkeypatch):
+    """The mesh-velocity flux evaluated on the new configuration instead of the path's midpoint
+    (a BDF scheme without the GCL's time quadrature): c ≡ 1 no longer stays 1 (measured
+    2·10⁻² here, against 10⁻¹⁴ with the midpoint)."""
+    orig = at.ALETransport.gcl_operator
+    monkeypatch.setattr(at.ALETransport, "gcl_operator",
+                        lambda self, a, b, dt: orig(self, b - 0.5 * (b - a), b + 0.5 * (b - a), dt))
+    _, dev, _ = _box(2, True, "conservative", None, lambda x: np.ones(x.shape[1]))
+    assert dev.max() > 1e-6, dev
+
+
+def test_a_wrong_mesh_velocity_breaks_uniformity(monkeypatch):
+    """Half the mesh velocity in the flux (a deliberate bug): uniformity is lost, although the
+    total is still kept (the flux form sums to zero whatever the velocity — which is why the
+    uniform field, not the balance, guards the mesh velocity)."""
+    orig = at.ALETransport.gcl_operator
+    monkeypatch.setattr(at.ALETransport, "gcl_operator",
+                        lambda self, a, b, dt: 0.5 * orig(self, a, b, dt))
+    err, dev, _ = _box(2, True, "conservative", None, lambda x: np.ones(x.shape[1]))
+    assert dev.max() > 1e-6, dev
+    assert err.max() <= 1e-12, err
+
+
+def test_a_convective_time_derivative_breaks_conservation(monkeypatch):
+    """Σ_k a_k M^k c^k replaced by M^{n+1} Σ_k a_k c^k (every level's mass taken on the new
+    configuration): the box no longer keeps its substrate."""
+    monkeypatch.setattr(at.ALETransport, "galerkin_mass_times",
+                        lambda self, x: self._cache_mass_now @ self.split(x)[0])
+    orig_step = at.ALETransport.step
+
+    def step(self, state, dt, displacement, velocity, *a, **k):
+        self._cache_mass_now = self.problem_at(np.asarray(displacement).reshape(2, -1), None).M
+        state.hist = None  # force the previous levels through galerkin_mass_times
+        return orig_step(self, state, dt, displacement, velocity, *a, **k)
+
+    monkeypatch.setattr(at.ALETransport, "step", step)
+    err, _, _ = _box(2, True, "conservative", box_flow, _bumpy)
+    assert err.max() > 1e-6, err
+
+
+def test_time_order_is_two_in_the_conservative_form():
+    s = ale_mms.time_study(dts=(0.04, 0.02, 0.01), n=4, t_end=0.4, form="conservative")
+    assert abs(s["observed_order"] - 2.0) <= BAND, s
+
+
+@pytest.mark.parametrize("order", [1, 2])
+def test_space_order_in_the_conservative_form(order):
+    """Δt = 1.25 ms to t = 0.05 (the conservative form's time error at Δt = 2.5 ms is 10 % of
+    the finest P2 level's error, which would lower the observed order to 2.85)."""
+    s = ale_mms.space_study(order, ns=(8, 16, 32), dt=1.25e-3, t_end=0.05, curved=True,
+                            form="conservative")
+    assert abs(s["observed_order"] - (order + 1)) <= BAND, s
+
+
+def test_unknown_form_is_refused():
+    with pytest.raises(ValueError, match="form"):
+        at.ALETransport(ale_mms.square_mesh(2, False), order=1, form="upwind")
