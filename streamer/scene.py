@@ -92,10 +92,33 @@ SCHEMA: dict[str, Any] = {
         },
     },
     "physics": {
-        "flow": Key("str", "none", choices=("none", "steady", "unsteady")),
-        "structure": Key("str", "rigid", choices=("rigid", "elastic")),
-        "transport": Key("str", "steady", choices=("off", "steady", "transient", "coupled", "replay")),
-        "reaction": Key("str", "monod", choices=("none", "zero-order", "first-order", "monod")),
+        "flow": Key("str", "none", choices=("none", "steady", "unsteady"),
+                    doc="the liquid's flow (channel scenes): 'none' (slab, disk: a biofilm in "
+                    "well-mixed liquid, no flow solved), 'steady' (the stationary Navier-Stokes "
+                    "solution past the rigid streamer, stage 3) or 'unsteady' (Navier-Stokes in "
+                    "time: vortex shedding, and with an elastic tail the FSI of stage 4)"),
+        "structure": Key("str", "rigid", choices=("rigid", "elastic"),
+                         doc="the streamer's tail: 'rigid' (held in place) or 'elastic' (it "
+                         "deforms under the flow's forces: Young's modulus and Poisson ratio in "
+                         "materials.biofilm; the head stays rigid)"),
+        "transport": Key("str", "steady", choices=("off", "steady", "transient", "coupled", "replay"),
+                         doc="the substrate (diffusion, convection with the flow, uptake in the "
+                         "biofilm), which gives the Sherwood numbers Sh_mean / Sh_head / Sh_tail: "
+                         "'off' (none: flow and structure only, no mass transfer), 'steady' (the "
+                         "stationary field), 'transient' (slab, disk: in time from "
+                         "initial_concentration), 'coupled' (the moving streamer: stepped with "
+                         "the FSI on the moving mesh, Sh(t) in series.csv) or 'replay' (the "
+                         "moving streamer: driven by the cycle.npz a recorded FSI run wrote, "
+                         "numerics.replay.source; cheaper than 'coupled')"),
+        "reaction": Key("str", "monod", choices=("none", "zero-order", "first-order", "monod"),
+                        doc="uptake in the biofilm: 'none', 'zero-order' (rate k), 'first-order' "
+                        "(k c, k in 1/s) or 'monod' (k c/(K + c), the paper's); k = "
+                        "materials.substrate.uptake_rate, K = half_saturation"),
+        "max_reynolds": Key("float", 1000.0, minimum=0.0, unit="-",
+                            doc="refuse a flow whose Reynolds number rho u0 d/mu exceeds this: "
+                            "the model is laminar and two-dimensional (the paper's runs: Re "
+                            "33-150; a cylinder's wake turns three-dimensional near Re 190). "
+                            "Raise it to run such a flow anyway"),
         "dynamics": Key("str", "transient", choices=("transient", "steady"),
                         doc="elastic tail without flow (flow = 'none'): elastodynamics in time, "
                         "or the static equilibrium"),
@@ -188,6 +211,13 @@ SCHEMA: dict[str, Any] = {
             "cache": Key("bool", True, doc="transport = 'replay': keep each phase's assembled "
                          "problem and factorisation"),
         },
+        "transport": {  # stage 4b: the substrate's transport on the moving mesh
+            "ale_form": Key("str", "convective", choices=("convective", "conservative"),
+                            doc="ALE form on the moving mesh: 'convective' (non-conservative: "
+                            "dc/dt + (u - w).grad c) or 'conservative' (d(Jc)/dt + div(c (u - w)) "
+                            "with the discrete geometric conservation law: the global balance "
+                            "closes to the solver tolerance)"),
+        },
         "transport_mesh": {  # stage 4b: the transport's own mesh (the paper's sizes by default)
             "interface_size": _len(5.0e-6, "coupled transport: size on the biofilm surface"),
             "biofilm_size": _len(6.67e-6, "coupled transport: size inside the biofilm"),
@@ -198,6 +228,11 @@ SCHEMA: dict[str, Any] = {
         "time": {
             "end": _pos(1.0, "s"),
             "dt": _pos(1.0e-2, "s"),
+            "max_steps": Key("int", 1_000_000, minimum=0,
+                             doc="refuse a time-stepping scene of more than this many steps "
+                             "(numerics.time.end / dt): at a millisecond to seconds a step, a "
+                             "million steps is a day to weeks of wall time. Raise it to run "
+                             "more anyway"),
             "scheme": Key("str", "bdf2", choices=("bdf1", "bdf2", "generalized-alpha"),
                           doc="implicit time scheme: BDF1, BDF2 (second order, L-stable) or, for "
                           "the FSI and unsteady-flow steps, generalized-alpha (second order, "
@@ -290,7 +325,13 @@ KEYS_ADDED_LATER = {("boundaries", "outlet"): "traction-free",
                     ("physics", "tail_motion_source"): "",
                     ("physics", "tail_motion_scale"): 1.0,
                     ("physics", "tail_motion_frequency_scale"): 1.0,
-                    ("physics", "tail_motion_evenness"): 0.0}
+                    ("physics", "tail_motion_evenness"): 0.0,
+                    ("physics", "max_reynolds"): 1000.0,
+                    ("numerics", "time", "max_steps"): 1_000_000}
+
+#: keys that only guard against runs outside the model's validity or beyond any machine: they
+#: change no result, so they are not part of a scene's identity (fingerprints, cache keys)
+GUARD_KEYS = (("physics", "max_reynolds"), ("numerics", "time", "max_steps"))
 
 
 def with_later_keys(record: dict) -> dict:
@@ -320,6 +361,7 @@ class Physics:
     tail_motion_scale: float = 1.0
     tail_motion_frequency_scale: float = 1.0
     tail_motion_evenness: float = 0.0
+    max_reynolds: float = 1000.0
 
 
 @dataclass(frozen=True)
@@ -377,8 +419,10 @@ class Numerics:
     newton_tol: float = 1e-6
     min_det: float = 0.05
     kick: float = 0.0
+    max_steps: int = 1_000_000
     transport_mesh: dict = field(default_factory=dict)
     replay: dict = field(default_factory=dict)
+    transport_ale_form: str = "convective"
 
     @property
     def transport_time_scheme(self) -> str:
@@ -415,6 +459,11 @@ class Scene:
                 node = node.get(part, {})
             if node.get(path[-1], object()) == before:
                 del node[path[-1]]
+        for path in GUARD_KEYS:
+            node = d
+            for part in path[:-1]:
+                node = node.get(part, {})
+            node.pop(path[-1], None)
         return d
 
     def groups(self) -> dict[str, float]:
@@ -633,6 +682,63 @@ def _cross_checks(d: dict) -> None:
     if n["time"]["dt"] > n["time"]["end"] and p["transport"] == "transient":
         raise SceneError(f"numerics.time.dt = {n['time']['dt']!r} is not allowed: it must not "
                          f"exceed numerics.time.end = {n['time']['end']!r}")
+    _validity_checks(d)
+
+
+def reynolds_number(d: dict) -> float | None:
+    """Re = rho u0 d / mu of a merged channel scene with flow (None without flow)."""
+    if d["geometry"]["kind"] != "channel" or d["physics"]["flow"] == "none":
+        return None
+    f = d["materials"]["fluid"]
+    return f["density"] * d["boundaries"]["inlet"]["velocity"] * d["geometry"]["head"]["diameter"] / f["viscosity"]
+
+
+def steps_in_time(d: dict) -> int | None:
+    """The number of time steps numerics.time.end / dt of a merged scene that steps in time
+    (None for a steady one)."""
+    p, t = d["physics"], d["numerics"]["time"]
+    stepping = (p["transport"] == "transient" or p["flow"] == "unsteady"
+                or (d["geometry"]["kind"] == "channel" and p["structure"] == "elastic"
+                    and p["flow"] == "none" and p["dynamics"] == "transient"))
+    return max(1, round(t["end"] / t["dt"])) if stepping else None
+
+
+def _validity_checks(d: dict) -> None:
+    """Inputs outside the model's validity or beyond any machine, refused with the number that is
+    out of range and the key that lets them run anyway."""
+    re_ = reynolds_number(d)
+    limit = d["physics"]["max_reynolds"]
+    if re_ is not None and re_ > limit:
+        f = d["materials"]["fluid"]
+        raise SceneError(
+            f"boundaries.inlet.velocity = {d['boundaries']['inlet']['velocity']!r} m/s gives "
+            f"Re = rho u0 d/mu = {re_:.3g} (rho = {f['density']:g} kg/m^3, d = "
+            f"{d['geometry']['head']['diameter']:g} m, mu = {f['viscosity']:g} Pa s), above "
+            f"physics.max_reynolds = {limit:g}: the model is laminar and two-dimensional (the "
+            "paper's runs: Re 33-150; a cylinder's wake turns three-dimensional near Re 190); "
+            f"expected a velocity below {limit * f['viscosity'] / (f['density'] * d['geometry']['head']['diameter']):.3g} m/s, "
+            f"or --set physics.max_reynolds={math.ceil(re_)} to run it anyway")
+    n = steps_in_time(d)
+    t = d["numerics"]["time"]
+    if n is not None and n > t["max_steps"]:
+        raise SceneError(
+            f"numerics.time.dt = {t['dt']!r} s is not allowed with numerics.time.end = "
+            f"{t['end']!r} s: {n:.3g} time steps, above numerics.time.max_steps = "
+            f"{t['max_steps']} (a step takes milliseconds to seconds of wall time: a million steps "
+            f"is a day to weeks); expected dt >= {t['end'] / t['max_steps']:.3g} s or a shorter end, or "
+            f"--set numerics.time.max_steps={n} to run it anyway")
+
+
+def validity_warnings(scene: "Scene") -> list[str]:
+    """Messages about a valid scene near the edge of the model's validity (printed, not refused)."""
+    out = []
+    re_ = reynolds_number(scene.raw)
+    if re_ is not None and re_ > 200:
+        out.append(f"Re = {re_:.3g} is above the paper's range (33-150) and the wake's transition "
+                   "to three-dimensional flow (near Re 190): this laminar 2D model may not describe "
+                   "it (refused above physics.max_reynolds = "
+                   f"{scene.physics.max_reynolds:g})")
+    return out
 
 
 def _fsi_checks(d: dict) -> None:
@@ -752,8 +858,9 @@ def _build(d: dict) -> Scene:
             mesh_stiffening_by=n["fsi"]["mesh_stiffening_by"],
             mesh_motion_radius=n["fsi"]["mesh_motion_radius"], predictor=n["fsi"]["predictor"],
             newton_tol=n["fsi"]["newton_tol"],
-            min_det=n["fsi"]["min_det"], kick=n["fsi"]["kick"],
-            transport_mesh=dict(n["transport_mesh"]), replay=dict(n["replay"])),
+            min_det=n["fsi"]["min_det"], kick=n["fsi"]["kick"], max_steps=n["time"]["max_steps"],
+            transport_mesh=dict(n["transport_mesh"]), replay=dict(n["replay"]),
+            transport_ale_form=n["transport"]["ale_form"]),
         write_fields=d["output"]["fields"],
         write_figures=d["output"]["figures"],
         raw=d,
@@ -809,15 +916,29 @@ def shipped_scenes() -> list[str]:
 def load_scene(source: str | Path, overrides: list[str] | None = None) -> Scene:
     """Load and validate a scene: a shipped scene's name (e.g. ``"slab"``) or a TOML path."""
     path = Path(source)
-    if path.suffix != ".toml" and not path.exists():
-        if str(source) not in shipped_scenes():
+    shipped = str(source) in shipped_scenes()
+    if path.suffix != ".toml" and (not path.exists() or (path.is_dir() and shipped)):
+        if not shipped:
             raise SceneError(f"scene {str(source)!r} is neither a file nor a shipped scene; "
                              f"shipped scenes: {', '.join(shipped_scenes())}")
         text = resources.files("streamer.scenes").joinpath(f"{source}.toml").read_text()
     else:
+        if path.is_dir():
+            raise SceneError(f"scene {str(path)!r} is a directory: expected a scene file (.toml) "
+                             f"or a shipped scene ({', '.join(shipped_scenes())})")
         if not path.is_file():
             raise SceneError(f"scene file {str(path)!r} does not exist")
-        text = path.read_text()
+        try:
+            text = path.read_bytes().decode("utf-8")
+        except UnicodeDecodeError as exc:
+            line = path.read_bytes()[:exc.start].count(b"\n") + 1
+            raise SceneError(f"scene file {str(path)!r} is not UTF-8 text (byte "
+                             f"0x{exc.object[exc.start]:02x} on line {line}): TOML files are "
+                             "UTF-8; expected the file saved as UTF-8 (e.g. iconv -f latin1 -t "
+                             "utf-8)") from None
+        except OSError as exc:
+            raise SceneError(f"scene file {str(path)!r} cannot be read: "
+                             f"{exc.strerror or exc}") from None
     try:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:

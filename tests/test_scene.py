@@ -136,6 +136,8 @@ def test_unset_lengths_scale_with_the_characteristic_length():
     sc = scene_from_dict({"geometry": {"kind": "channel", "head": {"diameter": d, "center": [0.02, 0.015]},
                                        "channel": {"length": 0.12, "height": 0.03}},
                           "physics": {"flow": "steady"},
+                          # Re 133 as the paper's (at its 0.4 m/s: 1332, refused as not laminar 2D)
+                          "boundaries": {"inlet": {"velocity": 0.04}},
                           "numerics": {"mesh": {"interface_size": 1e-5}}})
     n, g = sc.numerics, sc.geometry
     assert n.interface_size == 1e-5
