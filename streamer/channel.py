@@ -135,11 +135,12 @@ class ChannelModel:
         self.timings["transport_assembly_s"] = time.perf_counter() - t0
         return self.transport
 
-    def solve_transport(self) -> np.ndarray:
+    def solve_transport(self, monitor=None) -> np.ndarray:
         pr = self.transport
         t0 = time.perf_counter()
         c0 = self.scene.materials.inlet_concentration
-        r = solve_steady(pr, np.full(pr.ndofs, c0), c0)
+        kw = {"monitor": monitor} if monitor is not None else {}
+        r = solve_steady(pr, np.full(pr.ndofs, c0), c0, **kw)
         self.timings["transport_solve_s"] = time.perf_counter() - t0
         self.newton_iterations = r.iterations
         return r.x
@@ -210,8 +211,12 @@ class ChannelModel:
         profiles: dict = {}
         basis = self.flow.basis_u
         if sc.physics.transport != "off":
-            self.build_transport()
-            c = self.solve_transport()
+            from .observers import newton_monitor, waiting
+
+            with waiting("steady transport: assembling", quiet) as status:
+                self.build_transport()
+                status.describe(f"steady transport ({self.transport.ndofs} unknowns)")
+                c = self.solve_transport(monitor=newton_monitor(status))
             fields["concentration"] = c
             basis = self.transport.basis
             res, prof = post_solve(failures, "sherwood", self.diagnostics, c, default=({}, None))

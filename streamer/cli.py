@@ -22,6 +22,7 @@ import sys  # noqa: E402
 import time  # noqa: E402
 from pathlib import Path  # noqa: E402
 
+from . import __version__  # noqa: E402
 from .scene import SceneError, load_scene, shipped_scenes  # noqa: E402
 
 STAGES = ("1", "2", "3", "turek-hron", "4b")
@@ -29,6 +30,87 @@ STAGES = ("1", "2", "3", "turek-hron", "4b")
 
 def _fmt_groups(groups: dict) -> str:
     return ", ".join(f"{k} = {v:.4g}" for k, v in groups.items())
+
+
+def check_out(path, flag: str = "--out") -> Path:
+    """Refuse (:class:`SceneError`, before any solve) an output folder that cannot be one: an
+    existing file, a path through a file, or under a folder this user cannot write to."""
+    path = Path(path)
+    if path.exists() and not path.is_dir():
+        raise SceneError(f"{flag} {str(path)!r} is not allowed: it is an existing file; expected "
+                         "a folder (new or existing) for the run's files")
+    parent = path
+    while not parent.exists():
+        if parent.parent == parent:
+            break
+        parent = parent.parent
+    if parent.exists() and not parent.is_dir():
+        raise SceneError(f"{flag} {str(path)!r} is not allowed: {str(parent)!r} is a file, not a "
+                         "folder; expected a folder path")
+    if parent.exists() and not os.access(parent, os.W_OK | os.X_OK):
+        raise SceneError(f"{flag} {str(path)!r} is not allowed: {str(parent)!r} is not writable "
+                         "by this user; expected a folder you can write to")
+    return path
+
+
+def _print_groups(scene) -> None:
+    from .params import describe_groups
+
+    g = scene.geometry
+    length = {"slab": "L", "disk": "d_disk"}.get(g.kind, "d")
+    what = {"slab": f"L = slab thickness {g.thickness:g} m", "disk": f"d_disk = disk diameter {g.diameter:g} m"}
+    print(f"dimensionless groups and time scales ({what.get(g.kind, f'd = head diameter {g.head_diameter:g} m')}):")
+    for line in describe_groups(scene.groups(), length):
+        print(f"  {line}")
+
+
+#: how to get Sherwood numbers, for ``streamer run --help`` and the runs that compute none
+SHERWOOD_HINT = (
+    "Sherwood numbers (Sh_mean, Sh_head, Sh_tail): the static streamer computes them "
+    "(streamer run static); for the moving streamer set physics.transport: 'coupled' steps the "
+    "substrate with the FSI on the moving mesh (streamer run standard --set "
+    "physics.transport=coupled; Sh(t) in series.csv, local Sh(s, t) in surface.npz), 'replay' "
+    "drives it by the limit cycle a recorded FSI run wrote (first streamer run standard --set "
+    "numerics.replay.record_window=0.03 --out results/fsi, then --set physics.transport=replay "
+    "--set numerics.replay.source=results/fsi; cheaper for long runs). The shipped 'standard' "
+    "has physics.transport = 'off': flow and tail only.")
+
+
+def _fmt_result(k: str, v) -> str:
+    if not isinstance(v, dict):
+        return f"  {k:16s} {v:.6g}"
+    if v.get("periodic") and v.get("mean") is not None:
+        line = (f"  {k:16s} limit cycle: mean {v['mean']:.6g}, amplitude {v['amplitude']:.4g}")
+        f = v.get("frequency")
+        line += (f", frequency {f:.4g} Hz" if f is not None and f == f
+                 else f", frequency {v.get('frequency_note', 'not measured')}")
+        return line
+    final = v.get("final", v.get("mean"))
+    note = v.get("frequency_note", "not measured (no limit cycle in the record)")
+    head = f"final {final:.6g}" if final is not None else "no value"
+    if "max" in v and v["max"] is not None:
+        head += f" (max {v['max']:.6g})"
+    return f"  {k:16s} {head}; mean, amplitude and frequency {note}"
+
+
+def _announce(scene) -> None:
+    """What the run will do and roughly how long it takes, before it starts."""
+    from .model import estimate_elements
+    from .scene import steps_in_time, validity_warnings
+
+    for w in validity_warnings(scene):
+        print(f"streamer: warning: {w}", file=sys.stderr)
+    est = estimate_elements(scene, scene.numerics.max_elements)
+    print(f"mesh: about {est.total:.3g} elements (estimated before meshing)")
+    n = steps_in_time(scene.raw)
+    if n is not None:
+        t = scene.numerics
+        print(f"time stepping: {n} steps of numerics.time.dt = {t.dt:g} s to numerics.time.end = "
+              f"{t.t_end:g} s; a wall-time estimate (steps left x the measured time a step) "
+              "follows after the first few steps")
+    if scene.geometry.kind == "channel" and scene.physics.transport == "off":
+        print("mass transfer: none (physics.transport = 'off'); for Sherwood numbers see "
+              "'streamer run --help' (physics.transport = 'coupled' or 'replay')")
 
 
 def argv_of(args) -> list[str]:
@@ -40,12 +122,14 @@ def cmd_run(args) -> int:
     from .runner import resume_point, run_in_folder
 
     scene = load_scene(args.scene, args.set)  # SceneError before any output exists
-    out = Path(args.out or args.resume or Path("results") / scene.name)
+    out = check_out(args.out or args.resume or Path("results") / scene.name,
+                    "--out" if args.out or not args.resume else "--resume")  # before any solve
     if args.resume:
         resume_point(scene, args.resume)  # refused here, before anything is printed or written
     if not args.quiet:
         print(f"scene {scene.name!r}: {scene.description}")
-        print(f"dimensionless groups: {_fmt_groups(scene.groups())}")
+        _print_groups(scene)
+        _announce(scene)
     command = "streamer " + " ".join(
         a if a and all(c not in a for c in " ;&|'\"$") else repr(a) for a in (argv_of(args)))
     result = run_in_folder(scene, out, quiet=args.quiet, resume=args.resume, command=command)
@@ -70,14 +154,12 @@ def cmd_run(args) -> int:
                             "interface_flux_identity_error", "onset_s")
                 if k in r]
         for k in keys:
-            if isinstance(r[k], dict):
-                v = r[k]
-                print(f"  {k:16s} mean {v['mean']:.6g}, amplitude {v['amplitude']:.4g}, "
-                      f"frequency {v['frequency']:.4g} Hz")
-            else:
-                print(f"  {k:16s} {r[k]:.6g}")
+            print(_fmt_result(k, r[k]))
         print(f"  unknowns         {json.dumps({k: int(v) for k, v in r['unknowns'].items()})}")
         print(f"  wall time        {r['wall_time_s']:.2f} s")
+        if not any(k in r for k in ("Sh_mean", "surface_flux")):
+            print("  (no mass transfer computed: physics.transport = "
+                  f"{scene.physics.transport!r}; see 'streamer run --help' for Sherwood numbers)")
         print(f"wrote the run's files to {out}/")
     return 0
 
@@ -92,9 +174,14 @@ def cmd_scenes(args) -> int:
 def cmd_info(args) -> int:
     from .model import estimate_elements
 
+    from .params import GROUP_MEANINGS
+
     scene = load_scene(args.scene, args.set)
     est = estimate_elements(scene, scene.numerics.max_elements)
-    print(json.dumps({"scene": scene.to_dict(), "groups": scene.groups(),
+    groups = scene.groups()
+    print(json.dumps({"scene": scene.to_dict(), "groups": groups,
+                      "group_definitions": {k: " : ".join(GROUP_MEANINGS.get(k, ("", "")))
+                                            for k in groups},
                       "mesh_elements": {"estimate": round(est.total),
                                         "lower_bound_only": not est.complete}}, indent=2))
     return 0
@@ -104,7 +191,7 @@ def cmd_verify(args) -> int:
     from verification import studies
 
     stages = [args.stage] if args.stage else list(studies.available_stages())
-    out = Path(args.out or "results/verification")
+    out = check_out(args.out or "results/verification")
     for st in stages:
         if st not in studies.available_stages():
             raise SceneError(f"stage {st!r} is not allowed: expected one of "
@@ -133,7 +220,7 @@ def cmd_verify(args) -> int:
 def cmd_reproduce(args) -> int:
     from verification import studies
 
-    out = Path(args.out or "results")
+    out = check_out(args.out or "results")
     t0 = time.perf_counter()
     if args.workers is not None and args.workers < 1:
         raise SceneError(f"--workers {args.workers} is not allowed: expected at least 1")
@@ -155,8 +242,8 @@ def cmd_sweep(args) -> int:
         raise SceneError(f"--workers {args.workers} is not allowed: expected at least 1")
     if args.retries < 0:
         raise SceneError(f"--retries {args.retries} is not allowed: expected 0 or more")
-    out = Path(args.out or Path("results") / f"sweep-{Path(args.file).stem}")
-    cache = Path(args.cache or out / "cases")
+    out = check_out(args.out or Path("results") / f"sweep-{Path(args.file).stem}")
+    cache = check_out(args.cache or out / "cases", "--cache" if args.cache else "--out")
     records = run_sweep(cases, cache, address=args.scheduler, workers=args.workers,
                         retries=args.retries, quiet=args.quiet, desc=Path(args.file).stem)
     rows = [result_row(r) for r in records]
@@ -184,6 +271,7 @@ def build_parser() -> argparse.ArgumentParser:
         prog="streamer",
         description="Mass transfer to biofilm streamers: scenes, verification, reproduction.")
     p.add_argument("--verbose", action="store_true", help="log solver progress (DEBUG)")
+    p.add_argument("--version", action="version", version=f"streamer {__version__}")
     sub = p.add_subparsers(dest="command", required=True)
 
     def common(sp, scene=True):
@@ -193,7 +281,12 @@ def build_parser() -> argparse.ArgumentParser:
                             help="override a scene value (repeatable); value parsed as TOML")
         sp.add_argument("--quiet", action="store_true", help="no progress bars or messages")
 
-    r = sub.add_parser("run", help="run one scene and write summary.json, CSV, VTU, figures")
+    r = sub.add_parser("run", help="run one scene and write summary.json, CSV, VTU, figures",
+                       description="Run one scene and write summary.json, CSV, VTU and figures. "
+                       "Before it starts, the run prints the scene's dimensionless groups, the "
+                       "mesh's estimated size and, for a time-stepping scene, its step count; a "
+                       "wall-time estimate follows after the first steps.",
+                       epilog=SHERWOOD_HINT)
     common(r)
     r.add_argument("--out", help="output folder (default results/<scene name>)")
     r.add_argument("--resume", metavar="DIR",
@@ -262,6 +355,9 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         print("streamer: interrupted", file=sys.stderr)
         return 130
+    except BrokenPipeError:  # the reader went away (streamer info ... | head): not an error
+        sys.stderr.close()
+        return 0
     except (RuntimeError, FloatingPointError, ArithmeticError) as exc:
         print(f"streamer: numerical failure: {exc}", file=sys.stderr)
         return 1

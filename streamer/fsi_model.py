@@ -68,6 +68,28 @@ def scene_fingerprint(scene: Scene) -> str:
     return hashlib.sha256(json.dumps(keep, sort_keys=True).encode()).hexdigest()[:16]
 
 
+#: a period shorter than this many time steps is not resolved (noise at the step's scale)
+MIN_STEPS_PER_PERIOD = 8
+
+
+def frequency_note(st: dict, t: np.ndarray, dt: float) -> str | None:
+    """Why the frequency of :func:`~streamer.signals.periodic_stats`' result ``st`` (of a signal
+    sampled at times ``t``) is not a measurement, or None when it is: a limit cycle, its last two
+    periods alike, with at least :data:`MIN_STEPS_PER_PERIOD` steps of ``dt`` a period."""
+    span = float(t[-1] - t[0]) if len(t) else 0.0
+    if st["periods_found"] < 2:
+        return (f"not measured (record too short: {st['periods_found']} full period(s) in "
+                f"{span:.3g} s; a frequency needs two consistent periods)")
+    if not st["periodic"]:
+        return (f"not measured (no limit cycle yet: the last two of {st['periods_found']} "
+                f"periods in {span:.3g} s differ; a longer run, numerics.time.end, may reach one)")
+    steps = 1.0 / (st["frequency"] * dt)
+    if steps < MIN_STEPS_PER_PERIOD:
+        return (f"not measured (a period of {steps:.1f} time steps is not resolved: fewer than "
+                f"{MIN_STEPS_PER_PERIOD}; step-scale noise, not the flow's)")
+    return None
+
+
 @dataclass
 class FSIModel:
     """The FSI / unsteady-flow / structure model of a channel scene."""
@@ -111,7 +133,14 @@ class FSIModel:
         at_rest = fun(problem.apply_dirichlet(np.zeros_like(x0), None), False)[0][problem.free]
         nw = NewtonSolver(self.scene.numerics.linear_solver, tol=1e-10, maxit=30, reuse=False,
                           atol=1e-12 * float(np.max(np.abs(at_rest), initial=0.0)))
-        x, rep = nw.solve(fun, problem.apply_dirichlet(x0, None), problem.free, problem.step_norm)
+        status = getattr(self, "_status", None)
+        monitor = None
+        if status is not None:
+            from .observers import newton_monitor
+
+            monitor = newton_monitor(status, "steady Newton")
+        x, rep = nw.solve(fun, problem.apply_dirichlet(x0, None), problem.free, problem.step_norm,
+                          monitor=monitor)
         problem.static = False
         if not rep.converged:
             raise RuntimeError(f"steady solve did not converge: {rep.reason} "
@@ -237,7 +266,11 @@ class FSIModel:
             y = np.array([r[k] for r in series])
             st = periodic_stats(t, y)
             out[k] = {"mean": st["mean"], "amplitude": st["amplitude"], "frequency": st["frequency"],
-                      "periodic": st["periodic"], "periods_found": st["periods_found"]}
+                      "periodic": st["periodic"], "periods_found": st["periods_found"],
+                      "final": float(y[-1])}
+            note = frequency_note(st, t, self.scene.numerics.dt)
+            if note:  # only a limit cycle's frequency is measured, not start-up noise's
+                out[k].update(frequency=float("nan"), frequency_note=note)
         if "tip_uy" in out and out["tip_uy"]["periodic"]:
             y = np.array([r["tip_uy"] for r in series])
             out["onset_s"] = onset_time(t, y, series[0]["tip_uy"], out["tip_uy"]["amplitude"])
@@ -289,9 +322,13 @@ class FSIModel:
         sc, n = self.scene, self.scene.numerics
         t0 = time.perf_counter()
         failures: dict[str, str] = {}
+        from .observers import waiting
+
         if self.steady:
-            x0 = self.steady_rigid_flow() if self.problem.moving and self.problem.fluid else None
-            x = self._static_solve(self.problem, x0 if x0 is not None else np.zeros(self.problem.ndofs))
+            with waiting(f"{sc.name}: steady solve ({self.problem.ndofs} unknowns)", quiet) as self._status:
+                x0 = self.steady_rigid_flow() if self.problem.moving and self.problem.fluid else None
+                x = self._static_solve(self.problem, x0 if x0 is not None else np.zeros(self.problem.ndofs))
+            self._status = None
             state = State(0.0, x, n.dt)
             series = [self.sample(state)]
         else:
@@ -299,7 +336,12 @@ class FSIModel:
                 raise SceneError(f"--resume: the checkpoint holds {resume.x.size} unknowns but this "
                                  f"scene's mesh has {self.problem.ndofs}: the mesh changed (another "
                                  "streamer version?); expected a checkpoint of the same mesh")
-            state = resume if resume is not None else self.initial_state()
+            if resume is not None:
+                state = resume
+            else:
+                with waiting(f"{sc.name}: initial state ({self.problem.ndofs} unknowns)", quiet) as self._status:
+                    state = self.initial_state()
+                self._status = None
             obs = list(observers)
             rec = next((o for o in obs if isinstance(o, SeriesObserver)), None)
             if rec is None:

@@ -161,6 +161,6 @@ def fsi_observers(scene, out: Path, quiet: bool = True, series_rows=None) -> lis
         from .observers import SurfaceSeriesObserver
 
         obs.append(SurfaceSeriesObserver(out, n.checkpoint_interval or n.t_end / 20))
-    obs.append(ProgressObserver(n.t_end, f"{scene.name}: time", quiet))
+    obs.append(ProgressObserver(n.t_end, f"{scene.name}: time", quiet, dt=n.dt))
     obs.append(TerminationObserver())
     return obs

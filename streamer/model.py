@@ -228,8 +228,11 @@ def run_scene(scene: Scene, quiet: bool = True, keep_going: bool = False, *,
     """
     from .fsi_model import is_fsi_scene
 
+    from .observers import waiting
+
     t0 = time.perf_counter()
-    model = build_model(scene)
+    with waiting(f"{scene.name}: meshing and assembling", quiet):
+        model = build_model(scene)
     if is_fsi_scene(scene):
         out = model.run(quiet=quiet, observers=observers, resume=resume, series_rows=series_rows)
     else:

@@ -18,6 +18,84 @@ def progress_bar(total: int, desc: str, quiet: bool = False):
     return tqdm(total=total, desc=desc, disable=quiet, leave=False, dynamic_ncols=True)
 
 
+def format_duration(seconds: float) -> str:
+    """A wall time for people: "40 s", "12 min", "3.1 h", "2.5 days"."""
+    if not math.isfinite(seconds):
+        return "unknown"
+    if seconds < 90:
+        return f"{seconds:.0f} s"
+    if seconds < 5400:
+        return f"{seconds / 60:.0f} min"
+    if seconds < 2 * 86400:
+        return f"{seconds / 3600:.1f} h"
+    return f"{seconds / 86400:.1f} days"
+
+
+class waiting:
+    """A live status line for a wait of unknown length (a steady solve, meshing): ``desc`` and
+    the elapsed wall time, redrawn every second by a background thread, with what the solver
+    reports (``postfix``, e.g. Newton's iteration and residual); shown only once the wait has
+    lasted ``delay`` seconds. A no-op when ``quiet``.
+
+    ``with waiting("steady flow", quiet) as w: ... w.postfix("Newton 3, residual 1.2e-08")``
+    """
+
+    def __init__(self, desc: str, quiet: bool = False, every: float = 1.0, delay: float = 2.0):
+        self.desc, self.quiet, self.every, self.delay = desc, quiet, every, delay
+        self.bar = None
+        self._stop = None
+        self._thread = None
+
+    def __enter__(self):
+        if self.quiet:
+            return self
+        import threading
+
+        self.bar = tqdm(total=None, desc=self.desc, leave=False, dynamic_ncols=True,
+                        delay=self.delay, bar_format="{desc} [{elapsed} elapsed{postfix}]")
+        self._stop = threading.Event()
+        import time
+
+        t0 = time.monotonic()
+
+        def tick():  # the only place the line is drawn: from ``delay`` on, every ``every`` s
+            while not self._stop.wait(self.every):
+                if time.monotonic() - t0 >= self.delay:
+                    self.bar.refresh()
+
+        self._thread = threading.Thread(target=tick, daemon=True)
+        self._thread.start()
+        return self
+
+    def postfix(self, text: str) -> None:
+        if self.bar is not None:
+            self.bar.set_postfix_str(text, refresh=False)
+
+    def describe(self, desc: str) -> None:
+        if self.bar is not None:
+            self.bar.set_description_str(desc, refresh=False)
+
+    def __exit__(self, *exc):
+        if self.bar is not None:
+            self._stop.set()
+            self._thread.join()
+            self.bar.close()
+            self.bar = None
+        return False
+
+
+def newton_monitor(w: "waiting", what: str = "Newton"):
+    """A ``monitor(iteration, residual[, step])`` for the Newton solvers showing on ``w``."""
+
+    def monitor(it, residual, step=None):
+        text = f"{what} iteration {it}, residual {residual:.2e}"
+        if step is not None:
+            text += f", step {step:.1e}"
+        w.postfix(text)
+
+    return monitor
+
+
 class NumericalBreakdown(RuntimeError):
     """A run produced NaN/inf or broke a physical bound; the message says when and where."""
 
@@ -113,20 +191,63 @@ class SeriesObserver(Observer):
 
 
 class ProgressObserver(Observer):
-    """A tqdm bar over simulated time (silenced by ``quiet``)."""
+    """A tqdm bar over simulated time, "t = 1.50e-04 / 1 s", with the last step's Newton
+    iterations and residual and the wall time a step takes (silenced by ``quiet``).
 
-    def __init__(self, t_end: float, desc: str, quiet: bool = False):
+    With ``dt`` (the scene's step) it also prints, once the first ``estimate_after`` steps are
+    done, an estimate of the wall time left: the steps to go times the mean wall time of the
+    steps so far after the first (which also factorises and sets up) — an estimate, since
+    Newton's effort varies over a run."""
+
+    def __init__(self, t_end: float, desc: str, quiet: bool = False, dt: float | None = None,
+                 estimate_after: int = 3):
         self.t_end, self.desc, self.quiet = t_end, desc, quiet
+        self.dt, self.estimate_after = dt, estimate_after
         self.bar = None
+        self.estimate: str | None = None
 
     def start(self, state, model):
-        self.bar = tqdm(total=self.t_end, initial=state.t, desc=self.desc, unit="s(sim)",
-                        disable=self.quiet, leave=False, dynamic_ncols=True,
-                        bar_format="{l_bar}{bar}| {n:.4g}/{total:.4g} s [{elapsed}<{remaining}]")
+        import time
+
+        self.bar = tqdm(total=self.t_end, initial=state.t, desc=self.desc, disable=self.quiet,
+                        leave=False, dynamic_ncols=True,
+                        bar_format="{desc}: {percentage:3.0f}%|{bar}| t = {n:.2e} / {total:.3g} s "
+                        "[{elapsed} elapsed, {remaining} left{postfix}]")
+        self._t = state.t
+        self._steps = 0
+        self._wall = time.perf_counter()
+        self._wall_first = None
 
     def step(self, state, model):
-        self.bar.update(state.t - self.bar.n)
-        self.bar.set_postfix(newton=state.info.get("newton_iterations"), refresh=False)
+        import time
+
+        now = time.perf_counter()
+        self._steps += 1
+        if self._steps == 1:
+            self._wall_first = now
+        self.bar.update(state.t - self._t)
+        self._t = state.t
+        info = state.info or {}
+        parts = []
+        if info.get("newton_iterations") is not None:
+            parts.append(f"Newton {info['newton_iterations']} it")
+        res = info.get("residual")
+        if res is not None and math.isfinite(res):
+            parts.append(f"residual {res:.1e}")
+        per_step = (now - self._wall_first) / (self._steps - 1) if self._steps > 1 else now - self._wall
+        parts.append(f"{per_step:.2g} s/step")
+        self.bar.set_postfix_str(", ".join(parts), refresh=False)
+        if (self.estimate is None and self.dt and self._steps == self.estimate_after + 1
+                and state.t < self.t_end):
+            left = math.ceil((self.t_end - state.t) / self.dt - 1e-9)
+            self.estimate = (f"wall-time estimate: about {format_duration(left * per_step)} more "
+                             f"for the {left} steps left ({per_step:.2g} s a step over steps 2-"
+                             f"{self._steps}; an estimate: Newton's effort and retries vary over "
+                             "the run)")
+            if not self.quiet:
+                import sys
+
+                tqdm.write(self.estimate, file=sys.stderr)
 
     def finish(self, state, model, error=None):
         if self.bar is not None:

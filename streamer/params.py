@@ -114,3 +114,35 @@ def dimensionless_groups(
             if youngs_modulus is not None and biofilm_density is not None:
                 g["tau_E"] = (biofilm_density * length**2 / (youngs_modulus * time_scale**2)) ** 0.5
     return g
+
+
+#: what each entry of :func:`dimensionless_groups` is: (definition, meaning), for every place
+#: that prints them (``streamer run``, ``streamer info``, summary.json's ``group_definitions``);
+#: L0 is the scene's characteristic length (head diameter d, slab thickness or disk diameter)
+GROUP_MEANINGS: dict[str, tuple[str, str]] = {
+    "Re": ("rho u0 L0 / mu", "Reynolds number: inertia over viscosity of the liquid"),
+    "Pe": ("u0 L0 / D", "Peclet number: convection over diffusion of the substrate"),
+    "Sc": ("mu / (rho D)", "Schmidt number: momentum over substrate diffusivity (Pe / Re)"),
+    "Q": ("mu u0 / (E L0)", "FSI number: the liquid's viscous stress over the tail's Young's "
+          "modulus (how hard the flow bends the tail)"),
+    "Thiele2": ("k L0^2 / (D c0)", "Thiele modulus squared: uptake over diffusion in the biofilm "
+                "(large: the substrate is used up near the surface)"),
+    "Monod": ("K / c0", "Monod number: half-saturation over inlet concentration (small: the "
+              "uptake is nearly zero-order)"),
+    "St": ("L0 / (t0 u0)", "Strouhal number of the time scale t0 (an oscillation period)"),
+    "tau_D": ("L0^2 / (D t0)", "diffusion time over t0"),
+    "tau_E": ("sqrt(rho_B L0^2 / E) / t0", "elastic wave time over t0"),
+    "reaction_time_s": ("c0 / k [s]", "time the uptake takes to use up the inlet concentration "
+                        "(a time, not dimensionless)"),
+    "diffusion_time_s": ("L0^2 / D [s]", "time the substrate takes to diffuse across L0 (a time, "
+                         "not dimensionless)"),
+}
+
+
+def describe_groups(groups: dict[str, float], length: str = "L0") -> list[str]:
+    """One line per group: name, value, definition (with L0 named ``length``) and meaning."""
+    out = []
+    for k, v in groups.items():
+        definition, meaning = GROUP_MEANINGS.get(k, ("", "(no description)"))
+        out.append(f"{k:16s} {v:<10.4g} = {definition.replace('L0', length):26s} {meaning.replace('L0', length)}")
+    return out

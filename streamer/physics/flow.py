@@ -387,8 +387,8 @@ class SteadyNavierStokes:
                    float(np.max(np.abs(dx[Nu:]))) / ps if self.Np else 0.0)
 
     def newton(self, x0: np.ndarray, scale: float, tol: float = 1e-10, maxit: int = 15,
-               solver: str = "auto", reuse: bool = True, reuse_below: float = 1e-2
-               ) -> tuple[np.ndarray, dict]:
+               solver: str = "auto", reuse: bool = True, reuse_below: float = 1e-2,
+               monitor=None) -> tuple[np.ndarray, dict]:
         """Newton's method at velocity scale ``scale`` from ``x0`` (its BC entries are reset).
 
         The project's one Newton (:class:`streamer.solvers.newton.NewtonSolver`) with
@@ -410,7 +410,7 @@ class SteadyNavierStokes:
         def fun(x, jac):
             return self.residual(x), (self.free_jacobian(x) if jac else None)
 
-        x, rep = nw.solve(fun, self.lift_bc(x0, scale), f, self._norms)
+        x, rep = nw.solve(fun, self.lift_bc(x0, scale), f, self._norms, monitor=monitor)
         self.timings["factorization"] += nw.stats["factorization_s"] + nw.stats["backsolve_s"]
         log.debug("NS newton s=%.4g: %s, steps %s", scale, rep.converged, rep.step_norms)
         rec = {"scale": float(scale), "Re": self.reynolds(scale), "converged": rep.converged,
@@ -535,7 +535,8 @@ def solve_steady_ns(
         ``False``: one Newton solve from the Stokes solution
     solver : linear solver ("auto" | "pardiso" | "scipy"), see :mod:`streamer.linalg`
     tol : Newton's relative step tolerance
-    progress : show a tqdm bar over the continuation steps
+    progress : show a live status line (:class:`streamer.observers.waiting`): the Reynolds
+        number of the current Newton solve, its iteration and residual
     re_start : Reynolds number of the first Navier–Stokes step
     growth : initial factor between continuation scales (> 1)
     max_steps : maximum number of continuation attempts
@@ -557,11 +558,34 @@ def solve_steady_ns(
     ------
     FlowConvergenceError if the continuation cannot reach the target.
     """
+    from ..observers import waiting
+
     t_start = time.perf_counter()
     prob = SteadyNavierStokes(mesh, rho, mu, inlet, walls, no_slip_boundaries, outlet, **problem_kwargs)
     if not growth > 1.0:
         raise ValueError(f"flow: growth = {growth!r} is not allowed: must exceed 1")
+    with waiting(f"steady flow to Re = {prob.reynolds(1.0):.4g} ({prob.n_unknowns} unknowns)",
+                 quiet=not progress) as status:
+        return _continuation(prob, mesh, status, t_start, reynolds_continuation, solver, tol, re_start,
+                             growth, max_steps, maxit, intermediate_tol, initial, direct_first,
+                             direct_maxit, reuse_factorization)
+
+
+def _continuation(prob, mesh, status, t_start, reynolds_continuation, solver, tol, re_start,
+                  growth, max_steps, maxit, intermediate_tol, initial, direct_first, direct_maxit,
+                  reuse_factorization) -> FlowSolution:
+    """:func:`solve_steady_ns` after its problem is built; ``status`` shows each Newton solve."""
     history: list[dict] = []
+
+    def newton_at(x0, scale, tol_, maxit_):
+        re_ = prob.reynolds(scale)
+
+        def monitor(it, residual, step):
+            status.postfix(f"Newton at Re = {re_:.4g}: iteration {it}, residual {residual:.2e}, "
+                           f"step {step:.1e} (tolerance {tol_:.0e})")
+
+        status.postfix(f"Newton at Re = {re_:.4g}")
+        return prob.newton(x0, scale, tol_, maxit_, solver, reuse_factorization, monitor=monitor)
 
     def finish(x: np.ndarray) -> FlowSolution:
         prob.timings["total"] = time.perf_counter() - t_start
@@ -571,12 +595,13 @@ def solve_steady_ns(
 
     if initial is not None:
         x0 = initial.x if isinstance(initial, FlowSolution) else np.asarray(initial, dtype=float)
-        x, rec = prob.newton(x0, 1.0, tol, maxit, solver, reuse_factorization)
+        x, rec = newton_at(x0, 1.0, tol, maxit)
         history.append(rec)
         if rec["converged"]:
             return finish(x)
         log.info("flow: Newton from the given initial state failed; continuing from Stokes")
 
+    status.postfix("Stokes solve")
     x_stokes = prob.stokes(1.0, solver)
     history.append({"scale": 0.0, "Re": 0.0, "converged": True, "iterations": 1,
                     "residual_norms": [], "step_norms": [], "stokes": True})
@@ -584,14 +609,14 @@ def solve_steady_ns(
     if reynolds_continuation and re_target > re_start and direct_first:
         # one Newton solve straight from Stokes is often enough (6 factorisations at Re = 133
         # against 12 with continuation); a failure costs at most ``direct_maxit`` of them
-        x, rec = prob.newton(x_stokes, 1.0, tol, direct_maxit, solver, reuse_factorization)
+        x, rec = newton_at(x_stokes, 1.0, tol, direct_maxit)
         rec["direct"] = True
         history.append(rec)
         if rec["converged"]:
             return finish(x)
         log.info("flow: direct Newton at Re = %.4g failed; continuing in Re", re_target)
     if not reynolds_continuation or re_target <= re_start:
-        x, rec = prob.newton(x_stokes, 1.0, tol, maxit, solver, reuse_factorization)
+        x, rec = newton_at(x_stokes, 1.0, tol, maxit)
         history.append(rec)
         if not rec["converged"]:
             raise FlowConvergenceError(f"Newton did not converge at Re = {re_target:.4g} from the Stokes "
@@ -601,37 +626,26 @@ def solve_steady_ns(
     s_done, x_done = 0.0, x_stokes  # at s = 0 the Stokes field at scale 1 stands for x/s
     s_try = re_start / re_target
     g = float(growth)
-    bar = None
-    if progress:
-        from tqdm.auto import tqdm
-
-        bar = tqdm(total=1.0, desc=f"steady NS to Re={re_target:.3g}", unit="s", leave=False)
-    try:
-        for _ in range(max_steps):
-            guess = x_done * (s_try if s_done == 0.0 else s_try / s_done)
-            # intermediate steps only provide initial guesses: a looser tolerance does
-            x, rec = prob.newton(guess, s_try, tol if s_try >= 1.0 else max(tol, intermediate_tol),
-                                 maxit, solver, reuse_factorization)
-            history.append(rec)
-            if rec["converged"]:
-                if bar is not None:
-                    bar.update(s_try - s_done)
-                s_done, x_done = s_try, x
-                if s_done >= 1.0:
-                    return finish(x_done)
-                if rec["iterations"] <= 4:
-                    g = min(g * g, 4.0) if g < 4.0 else g
-                s_try = min(1.0, s_done * g)
-            else:
-                g = float(np.sqrt(g))
-                if g < 1.005:
-                    break
-                # from Stokes: halve the first Reynolds number; otherwise a shorter step
-                s_try = 0.5 * s_try if s_done == 0.0 else min(1.0, s_done * g)
-                log.info("flow: Newton failed at Re=%.4g; retry at Re=%.4g", rec["Re"], prob.reynolds(s_try))
-    finally:
-        if bar is not None:
-            bar.close()
+    for _ in range(max_steps):
+        guess = x_done * (s_try if s_done == 0.0 else s_try / s_done)
+        # intermediate steps only provide initial guesses: a looser tolerance does
+        x, rec = newton_at(guess, s_try, tol if s_try >= 1.0 else max(tol, intermediate_tol),
+                           maxit)
+        history.append(rec)
+        if rec["converged"]:
+            s_done, x_done = s_try, x
+            if s_done >= 1.0:
+                return finish(x_done)
+            if rec["iterations"] <= 4:
+                g = min(g * g, 4.0) if g < 4.0 else g
+            s_try = min(1.0, s_done * g)
+        else:
+            g = float(np.sqrt(g))
+            if g < 1.005:
+                break
+            # from Stokes: halve the first Reynolds number; otherwise a shorter step
+            s_try = 0.5 * s_try if s_done == 0.0 else min(1.0, s_done * g)
+            log.info("flow: Newton failed at Re=%.4g; retry at Re=%.4g", rec["Re"], prob.reynolds(s_try))
     raise FlowConvergenceError(f"continuation stopped at Re = {prob.reynolds(s_done):.4g} "
                                f"(target {re_target:.4g})", history)
 

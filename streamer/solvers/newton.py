@@ -47,6 +47,7 @@ def newton(
     linear: bool = False,
     reuse_ratio: float = 0.1,
     raise_on_failure: bool = True,
+    monitor: Callable[[int, float], None] | None = None,
 ) -> NewtonResult:
     """Solve residual(x)[free] = 0, starting from ``x0`` (whose non-free entries are kept).
 
@@ -57,6 +58,7 @@ def newton(
     linear : the Jacobian is constant: factorise once, one exact step (plus a check)
     reuse_ratio : keep the last factorisation while each step reduces ||F|| by at least this
         factor (modified Newton while convergence is fast), refresh it otherwise
+    monitor : called as ``monitor(iteration, ||F||)`` after every iteration (progress displays)
     """
     x = np.array(x0, dtype=float)
     F = residual(x)[free]
@@ -87,6 +89,8 @@ def newton(
         result.iterations = it
         step = lam * float(np.max(np.abs(dx)))
         log.debug("newton it %d |F|=%.3e step=%.3e lam=%.3g", it, nt, step, lam)
+        if monitor is not None:
+            monitor(it, nt)
         if not np.isfinite(nt):
             break
         if nt <= rtol * f0 or step <= xtol * max(float(np.max(np.abs(x))), 1e-300):
@@ -192,7 +196,10 @@ class NewtonSolver:
             return True
         return need * self._t_chord > self._t_fresh + 2.0 * self._t_chord
 
-    def solve(self, fun, x0: np.ndarray, free: np.ndarray, step_norm) -> tuple[np.ndarray, NewtonReport]:
+    def solve(self, fun, x0: np.ndarray, free: np.ndarray, step_norm,
+              monitor=None) -> tuple[np.ndarray, NewtonReport]:
+        """``monitor``: called as ``monitor(iteration, residual max norm, relative step)`` after
+        every iteration (progress displays)."""
         import time
 
         x = np.array(x0, dtype=float)
@@ -254,6 +261,8 @@ class NewtonSolver:
             if not np.isfinite(step):
                 rep.reason = "non-finite Newton update"
                 break
+            if monitor is not None:
+                monitor(it, rn if rn is not None else float("nan"), step)
             steps = rep.step_norms
             predicted = steps[-1] ** 2 / steps[-2] if len(steps) > 1 and steps[-2] > 0 else np.inf
             # a fresh-Jacobian step that no longer shrinks while already tiny is round-off

@@ -342,7 +342,9 @@ def advance(problem, state: State, dt: float, newton: NewtonSolver, scheme: str 
     t0 = time.perf_counter()
     x, rep = newton.solve(fun, guess, problem.free, problem.step_norm)
     rec = {"newton_iterations": rep.iterations, "factorizations": rep.factorizations,
-           "converged": rep.converged, "reason": rep.reason, "step_s": time.perf_counter() - t0}
+           "converged": rep.converged, "reason": rep.reason, "step_s": time.perf_counter() - t0,
+           "residual": rep.residual_norms[-1] if rep.residual_norms else float("nan"),
+           "newton_step": rep.step_norms[-1] if rep.step_norms else float("nan")}
     if not rep.converged:
         return None, rec
     if alpha:  # x_{n+1} and ∂_t x_{n+1} from the intermediate level
