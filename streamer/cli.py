@@ -174,14 +174,13 @@ def cmd_scenes(args) -> int:
 def cmd_info(args) -> int:
     from .model import estimate_elements
 
-    from .params import GROUP_MEANINGS
+    from .io import group_definitions
 
     scene = load_scene(args.scene, args.set)
     est = estimate_elements(scene, scene.numerics.max_elements)
     groups = scene.groups()
     print(json.dumps({"scene": scene.to_dict(), "groups": groups,
-                      "group_definitions": {k: " : ".join(GROUP_MEANINGS.get(k, ("", "")))
-                                            for k in groups},
+                      "group_definitions": group_definitions(groups),
                       "mesh_elements": {"estimate": round(est.total),
                                         "lower_bound_only": not est.complete}}, indent=2))
     return 0

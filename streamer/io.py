@@ -95,6 +95,13 @@ def write_vtu(path: Path, mesh, point_fields: dict[str, np.ndarray]) -> None:
     os.replace(tmp, path)
 
 
+def group_definitions(groups: dict) -> dict[str, str]:
+    """Each group's definition and meaning (:data:`streamer.params.GROUP_MEANINGS`)."""
+    from .params import GROUP_MEANINGS
+
+    return {k: " : ".join(GROUP_MEANINGS.get(k, ("", "(no description)"))) for k in groups}
+
+
 def write_run(result, out: Path) -> list[Path]:
     """Write everything a run produced into ``out``; return the written paths.
 
@@ -124,6 +131,7 @@ def write_run(result, out: Path) -> list[Path]:
     summary = {
         "scene": result.scene.to_dict(),
         "groups": result.results.get("groups", {}),
+        "group_definitions": group_definitions(result.results.get("groups", {})),
         "unknowns": result.results.get("unknowns", {}),
         "components": result.components,
         "wall_time_s": result.results.get("wall_time_s"),

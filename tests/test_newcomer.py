@@ -65,8 +65,15 @@ def test_out_is_an_existing_file_refused_before_the_solve(tmp_path, capsys, monk
 
 
 def test_out_file_refused_for_sweep_verify_and_reproduce(tmp_path, capsys):
+    from pathlib import Path
+
     f = tmp_path / "taken"
     f.write_text("")
+    sweep = Path(__file__).resolve().parents[1] / "lessons" / "scripts" / "static_re_sweep.toml"
+    _refused(capsys, ["sweep", str(sweep), "--out", str(f)], f, "--out", "existing file")
+    _refused(capsys, ["sweep", str(sweep), "--out", str(tmp_path / "s"), "--cache", str(f)], f,
+             "--cache", "existing file")
+    assert not (tmp_path / "s").exists()
     _refused(capsys, ["verify", "1", "--out", str(f)], f, "--out", "existing file")
     _refused(capsys, ["reproduce", "--out", str(f)], f, "--out", "existing file")
 
@@ -155,6 +162,14 @@ def test_every_printed_group_is_explained(capsys, tmp_path):
     info = json.loads(capsys.readouterr().out)
     assert "FSI number" in info["group_definitions"]["Q"]
     assert "Young's modulus" in info["group_definitions"]["Q"]
+    out = tmp_path / "slab"
+    assert main(["run", "slab", "--out", str(out)]) == 0
+    printed = capsys.readouterr().out
+    summary = json.loads((out / "summary.json").read_text())
+    for k in summary["groups"]:  # printed with its meaning, and so in summary.json
+        line = next(x for x in printed.splitlines() if x.strip().startswith(k + " "))
+        assert GROUP_MEANINGS[k][1][:24] in line, line
+        assert GROUP_MEANINGS[k][1] in summary["group_definitions"][k]
 
 
 def test_run_help_says_how_to_get_sherwood_numbers(capsys):
