@@ -578,6 +578,8 @@ def _continuation(prob, mesh, status, t_start, reynolds_continuation, solver, to
     history: list[dict] = []
 
     def newton_at(x0, scale, tol_, maxit_):
+        if status.quiet:  # no display: the plain call
+            return prob.newton(x0, scale, tol_, maxit_, solver, reuse_factorization)
         re_ = prob.reynolds(scale)
 
         def monitor(it, residual, step):
