@@ -76,6 +76,14 @@ SHERWOOD_HINT = (
     "has physics.transport = 'off': flow and tail only.")
 
 
+def sherwood_hint() -> str:
+    """:data:`SHERWOOD_HINT`, and the one-command scene ``paper`` where it is shipped."""
+    if "paper" in shipped_scenes():
+        return SHERWOOD_HINT + (" In one command: streamer run paper (the FSI to its limit "
+                                "cycle, then the substrate replayed; see its scene file).")
+    return SHERWOOD_HINT
+
+
 def _fmt_result(k: str, v) -> str:
     if not isinstance(v, dict):
         return f"  {k:16s} {v:.6g}"
@@ -285,7 +293,7 @@ def build_parser() -> argparse.ArgumentParser:
                        "Before it starts, the run prints the scene's dimensionless groups, the "
                        "mesh's estimated size and, for a time-stepping scene, its step count; a "
                        "wall-time estimate follows after the first steps.",
-                       epilog=SHERWOOD_HINT)
+                       epilog=sherwood_hint())
     common(r)
     r.add_argument("--out", help="output folder (default results/<scene name>)")
     r.add_argument("--resume", metavar="DIR",

@@ -179,6 +179,9 @@ def test_run_help_says_how_to_get_sherwood_numbers(capsys):
     for words in ("Sherwood", "physics.transport", "coupled", "replay",
                   "numerics.replay.source", "estimate"):
         assert words in text, words
+    from streamer.scene import shipped_scenes
+
+    assert ("streamer run paper" in text) == ("paper" in shipped_scenes())
 
 
 def test_scene_reference_explains_the_main_switches():
