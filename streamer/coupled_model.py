@@ -68,6 +68,7 @@ class CoupledModel(FSIModel):
     _storage: list = field(default_factory=list, repr=False)
     surface_snapshot: dict = field(default_factory=dict, repr=False)
     surface_geometry: dict | None = field(default=None, repr=False)
+    _static_field: Any = field(default=None, repr=False)
 
     def __post_init__(self):
         super().__post_init__()
@@ -83,7 +84,8 @@ class CoupledModel(FSIModel):
             self.tmesh, order=sc.numerics.element_order, diffusivity=D, kinetics=kinetics_of(sc),
             reactive=bio, material=bio, dirichlet={"inlet": m.inlet_concentration},
             supg=sc.numerics.supg, shock_capturing=sc.numerics.shock_capturing,
-            solver=sc.numerics.linear_solver, dc_scale=m.inlet_concentration, tol=1e-8)
+            solver=sc.numerics.linear_solver, dc_scale=m.inlet_concentration, tol=1e-8,
+            form=sc.numerics.transport_ale_form, free_boundaries=("outlet",))
         import skfem
         from skfem.element import ElementTriP2
 
@@ -128,8 +130,12 @@ class CoupledModel(FSIModel):
         d = self.displacement_of(x_static)
         gb = tr.geometry_basis(tr.deformed_mesh(d))
         self._static_velocity = tr.material_frame(self.velocity_of(x_static), None)
-        pr = tr.problem_at(d, tr.convective_velocity(np.zeros(tr.qp_shape),
-                                                     tr.mesh_velocity_at_qp(gb, self._static_velocity)))
+        sf = tr.solenoidal_field(tr.deformed_mesh(d), self._static_velocity, gb) if tr.solenoidal else None
+        bq = tr.mesh_velocity_at_qp(gb, self._static_velocity) if sf is None else sf["qp"]
+        pr = tr.problem_at(d, tr.convective_velocity(np.zeros(tr.qp_shape), bq))
+        pr.velocity_field = self._static_field = None if sf is None else sf["dofs"]
+        if tr.form == "conservative":  # the static state of the scheme that steps from it
+            tr.make_conservative(pr, self._static_velocity, sf)
         r = solve_steady(pr, np.full(pr.ndofs, c0), c0)
         tr.dc_ramp = pr.dc_ramp  # the equation the static state solves (limiter ramp), kept
         sub = tr.initial_state(r.x, d, state.t, state.dt)
@@ -192,8 +198,10 @@ class CoupledModel(FSIModel):
             vn = tr.material_frame(self.velocity_of(state.x), wn)
             pr = tr.problem_at(d, tr.convective_velocity(w, tr.mesh_velocity_at_qp(gb, vn)))
         dcdt = None if sub.hist is None else sub.hist["dcdt"]
+        # the conservative form keeps its own residual (the consistent fluxes come from it)
+        res = None if sub.hist is None else sub.hist.get("residual")
         sh = sherwood(pr, c, self._surfaces, self.biofilm, sc.geometry.head_diameter, m.diffusivity,
-                      m.inlet_concentration, dcdt=dcdt, t=state.t)
+                      m.inlet_concentration, dcdt=dcdt, t=state.t, residual=res)
         self.surface_snapshot = {"t": state.t, "Sh": sh["Sh"], "c": sh["c_surface"]}
         if self.surface_geometry is None:
             self.surface_geometry = self._surface_geometry(sh["dofs"])
@@ -224,8 +232,16 @@ class CoupledModel(FSIModel):
                 vn = tr.material_frame(self.velocity_of(state.x), None)
             vel = np.empty(2 * tr.n_nodes)
             vel[0::2], vel[1::2] = vn
+            velem = None
+            field_ = sub.hist.get("velocity_field") if sub.hist is not None else (
+                self._static_field if state.step == 0 else None)
+            if field_ is not None:  # the projected (solenoidal) velocity the transport saw
+                from .physics.solenoidal import velocity_element
+
+                vel, velem = field_, velocity_element()
             bal = global_balance(pr, c, vel, OUTER_BOUNDARIES, uptake_total=row["uptake"], t=state.t,
-                                 dcdt=dcdt, storage_rate=0.0 if dcdt is None else rate)
+                                 dcdt=dcdt, storage_rate=0.0 if dcdt is None else rate, residual=res,
+                                 velocity_element=velem)
             row["balance_relative"] = bal.relative
             # the part of it that the convective (non-conservative) form does not conserve:
             # −∫ c ∇·b, b the fluid velocity carried to this mesh and, in the biofilm, the

@@ -129,7 +129,8 @@ def _p1(mesh):
 # ----------------------------------------------------------------------------- Sherwood numbers
 def interface_nodal_flux(problem, c: np.ndarray, interface_facets: np.ndarray,
                          biofilm_elements: np.ndarray, dcdt: np.ndarray | None = None,
-                         t: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
+                         t: float = 0.0, residual: np.ndarray | None = None
+                         ) -> tuple[np.ndarray, np.ndarray]:
     """(DOFs, nodal fluxes [mol m⁻¹ s⁻¹]) *into the biofilm* across the fluid–biofilm interface.
 
     Variationally consistent: q_i = r_B,i − r_i, with r the residual of the whole problem and
@@ -141,15 +142,21 @@ def interface_nodal_flux(problem, c: np.ndarray, interface_facets: np.ndarray,
     Unsteady (``dcdt`` [mol m⁻³ s⁻¹], the nodal time derivative): both residuals include their
     storage term (the biofilm's Galerkin mass; the whole problem's mass with its SUPG part), so
     q is what enters the biofilm, part of which it stores.
+
+    ``residual``: the whole problem's discrete residual at ``c`` on every DOF, when the scheme
+    that solved it is not ``problem``'s own (the conservative moving-mesh form keeps it).
     """
     basis = problem.basis
     dofs = basis.get_dofs(interface_facets).all()
     KB, MB = _biofilm_operators(problem, biofilm_elements)
     rB = KB @ c + problem.reaction(c, jacobian=False)[0]
-    r = problem.residual(c, t, dcdt)
+    r = None if residual is None else np.asarray(residual)
+    if r is None:
+        r = problem.residual(c, t, dcdt)
+        if dcdt is not None:
+            r = r + problem.mass_matrix() @ dcdt
     if dcdt is not None:
         rB = rB + MB @ dcdt
-        r = r + problem.mass_matrix() @ dcdt
     return dofs, rB[dofs] - r[dofs]
 
 
@@ -190,7 +197,7 @@ def facet_mass(problem, facets: np.ndarray) -> "object":
 
 def sherwood(problem, c: np.ndarray, surfaces: dict[str, np.ndarray], biofilm_elements: np.ndarray,
              length: float, diffusivity: float, c_bulk: float, dcdt: np.ndarray | None = None,
-             t: float = 0.0) -> dict:
+             t: float = 0.0, residual: np.ndarray | None = None) -> dict:
     """Local and mean Sherwood numbers on the biofilm surface (paper Eqs. 4–6).
 
     Sh(s) = L0 j(s) / (D (c0 − c(s))), with j the consistent flux density into the biofilm
@@ -213,7 +220,7 @@ def sherwood(problem, c: np.ndarray, surfaces: dict[str, np.ndarray], biofilm_el
     from scipy.sparse.linalg import spsolve
 
     facets = np.unique(np.concatenate([np.asarray(f) for f in surfaces.values() if len(f)]))
-    dofs, q = interface_nodal_flux(problem, c, facets, biofilm_elements, dcdt, t)
+    dofs, q = interface_nodal_flux(problem, c, facets, biofilm_elements, dcdt, t, residual)
     Mg = facet_mass(problem, facets)
     j = spsolve(Mg[dofs][:, dofs].tocsc(), q)
     cs = c[dofs]
@@ -363,7 +370,7 @@ class GlobalBalance:
 def global_balance(problem, c: np.ndarray, velocity: np.ndarray, boundaries: Sequence[str],
                    uptake_total: float | None = None, sink_dofs: np.ndarray | None = None,
                    velocity_element=None, t: float = 0.0, dcdt: np.ndarray | None = None,
-                   storage_rate: float = 0.0) -> GlobalBalance:
+                   storage_rate: float = 0.0, residual: np.ndarray | None = None) -> GlobalBalance:
     """Inlet − outlet − uptake of a steady solution, each a consistent integral (2D).
 
     Parameters
@@ -382,6 +389,9 @@ def global_balance(problem, c: np.ndarray, velocity: np.ndarray, boundaries: Seq
     dcdt : nodal ∂c/∂t of an unsteady solution: the consistent boundary fluxes then come from
         the unsteady residual (storage included)
     storage_rate : d/dt ∫_Ω c dx [mol m⁻¹ s⁻¹], subtracted from the imbalance (unsteady)
+    residual : the discrete residual at ``c`` on every DOF of the scheme that solved it, when
+        that is not ``problem``'s own (the conservative moving-mesh form, whose summed residual
+        is the balance): the consistent boundary fluxes come from it
 
     Returns
     -------
@@ -391,9 +401,12 @@ def global_balance(problem, c: np.ndarray, velocity: np.ndarray, boundaries: Seq
 
     elem = velocity_element or ElementVector(ElementTriP2())
     mesh = problem.mesh
-    r = problem.residual(c, t, dcdt)
-    if dcdt is not None:
-        r = r + problem.mass_matrix() @ dcdt
+    if residual is not None:
+        r = np.asarray(residual, dtype=float)
+    else:
+        r = problem.residual(c, t, dcdt)
+        if dcdt is not None:
+            r = r + problem.mass_matrix() @ dcdt
     seen = np.zeros(problem.ndofs, dtype=bool)
     conv, diff, total = {}, {}, {}
     cache = _cache(problem)

@@ -328,6 +328,10 @@ class ReplayModel(CoupledModel):
         d0 = self.displacement_of(cyc.states[0])
         d_last = self.displacement_of(cyc.states[-1])
         sub = State(0.0, tr.join(c, d0), cyc.dt, 0, (-cyc.dt, tr.join(c, d_last)))
+        # the store the first steps' balance differentiates: the static field on the two
+        # configurations the transport starts from (not on the static one)
+        self._storage = [(-cyc.dt, float(tr.galerkin_mass_times(sub.previous[1]).sum())),
+                         (0.0, float(tr.galerkin_mass_times(sub.x).sum()))]
         state = State(0.0, cyc.states[0].copy(), cyc.dt, 0, (-cyc.dt, cyc.states[-1].copy()))
         state.aux = {"transport": sub}
         self.timings["replay_initial_s"] = time.perf_counter() - t0

@@ -158,3 +158,90 @@ def test_space_order_in_the_conservative_form(order):
 def test_unknown_form_is_refused():
     with pytest.raises(ValueError, match="form"):
         at.ALETransport(ale_mms.square_mesh(2, False), order=1, form="upwind")
+
+
+# ----------------------------------------------------------------------------- the streamer
+def _coupled_rows(form, end="1e-3"):
+    from test_coupled import COARSE
+
+    from streamer.model import build_model
+    from streamer.scene import load_scene
+
+    m = build_model(load_scene("standard", COARSE + [f"numerics.time.end={end}",
+                                                     f"numerics.transport.ale_form={form}"]))
+    state = m.initial_state()
+    return [m.sample(state)] + [m.sample(s) for s in m.steps(state)]
+
+
+def test_the_moving_streamers_balance_closes_in_the_conservative_form():
+    """inflow − outflow − uptake − d/dt ∫c on the kicked streamer (coarse meshes, five steps of
+    variable... equal Δt, BDF1 then BDF2) with the conservative form: at every step, the
+    first included, to 10⁻⁴ uptakes. What is left is the algebraic residual Newton leaves
+    (tolerance 10⁻⁸ on the step, relative to c₀; measured ≤ 5·10⁻¹⁰ uptakes)."""
+    rows = _coupled_rows("conservative")
+    assert len(rows) == 6
+    for r in rows[1:]:
+        assert abs(r["balance_relative"]) <= 1e-4, r["t"]
+    # while the velocity the transport sees is not divergence free there (the defect the
+    # convective form does not conserve is of the order of the uptake)
+    assert max(abs(r["balance_divergence_relative"]) for r in rows[1:]) > 0.1
+
+
+def test_the_moving_streamers_balance_sees_a_convective_time_derivative(monkeypatch):
+    """The same run with every level's storage taken on the new configuration (the convective
+    form's time derivative inside the conservative flux form): the balance is off."""
+    monkeypatch.setattr(at.ALETransport, "bdf_coefficients",
+                        staticmethod(lambda state, dt, scheme="bdf2": (1.0 / dt, -1.0 / dt, 0.0)))
+    rows = _coupled_rows("conservative", end="6e-4")
+    assert max(abs(r["balance_relative"]) for r in rows[2:]) > 1e-2
+
+
+# ----------------------------------------------------------------------------- projection
+def _straight_p2_square(n=6):
+    from skfem import MeshTri
+    from skfem.mesh import MeshTri2
+
+    m = MeshTri.init_tensor(np.linspace(0, 1, n + 1), np.linspace(0, 1, n + 1))
+    return MeshTri2.from_mesh(m).with_boundaries({"outlet": lambda x: np.isclose(x[0], 1.0)})
+
+
+def test_projection_keeps_a_divergence_free_field():
+    """u = (x² − y², −2xy) is P2 and divergence free: the projection leaves it as it is."""
+    from streamer.physics import solenoidal as so
+    from skfem import Basis
+    from skfem.element import ElementTriP2
+
+    mesh = _straight_p2_square()
+    x = Basis(mesh, ElementTriP2()).doflocs
+    u = np.array([x[0] ** 2 - x[1] ** 2, -2 * x[0] * x[1]])
+    fluid = np.arange(mesh.t.shape[1])
+    out = so.project_solenoidal(mesh, u, fluid, np.zeros(0, int), np.setdiff1d(
+        mesh.boundary_facets(), mesh.boundaries["outlet"]), solver="scipy")
+    b3 = Basis(mesh, so.velocity_element(), intorder=6)
+    b2 = Basis(mesh, so.velocity_element(2), intorder=6)
+    v3, v2 = b3.interpolate(out).value, b2.interpolate(so.interleave(u)).value
+    assert np.abs(np.asarray(v3) - np.asarray(v2)).max() <= 1e-10
+
+
+def test_projection_removes_the_weak_divergence_against_p2():
+    """A P2 field with ∇·u ≠ 0: after the projection ∫ q ∇·ũ = 0 for every P2 q (to round-off),
+    ũ = u on the fixed boundaries."""
+    from streamer.physics import solenoidal as so
+    from skfem import Basis
+    from skfem.element import ElementTriP2
+
+    mesh = _straight_p2_square()
+    x = Basis(mesh, ElementTriP2()).doflocs
+    u = np.array([1.0 + 0.3 * np.sin(3 * x[0]) * x[1], 0.2 * x[0] * x[1] ** 2])
+    fluid = np.arange(mesh.t.shape[1])
+    fixed = np.setdiff1d(mesh.boundary_facets(), mesh.boundaries["outlet"])
+    before = so.weak_divergence(mesh, so.interleave(u), fluid, 2, 2)
+    out = so.project_solenoidal(mesh, u, fluid, np.zeros(0, int), fixed, solver="scipy")
+    after = so.weak_divergence(mesh, out, fluid, 3, 2)
+    assert np.abs(before).max() > 1e-3
+    assert np.abs(after).max() <= 1e-12
+    b3 = Basis(mesh, so.velocity_element(), intorder=6)
+    fixed_dofs = b3.get_dofs(fixed).all()
+    # every element fixed: nothing free, the field's own P3 representation
+    u3 = so.project_solenoidal(mesh, u, np.zeros(0, int), fluid, np.zeros(0, int), solver="scipy")
+    np.testing.assert_allclose(out[fixed_dofs], u3[fixed_dofs], atol=1e-12)

@@ -212,6 +212,11 @@ class ALETransport:
     #: "convective" (the non-conservative ALE form) or "conservative" (∂(Jc)/∂t + ∇·(c(b − w)),
     #: with the discrete geometric conservation law; see the module docstring)
     form: str = "convective"
+    #: project a nodal velocity onto the P2 fields weakly divergence free on the liquid
+    #: (:mod:`streamer.physics.solenoidal`) before using it; b is kept at the material's nodes
+    #: and on the boundaries except ``free_boundaries`` (names)
+    solenoidal: bool = False
+    free_boundaries: tuple = ()
     timings: dict = field(default_factory=lambda: {"assembly_s": 0.0, "solve_s": 0.0, "steps": 0})
 
     def __post_init__(self):
@@ -300,7 +305,7 @@ class ALETransport:
         """(problem at t_new, effective nodal velocity or None) on the configuration d_new.
         ``extras`` (a dict) receives what the conservative form needs: the geometry basis, w
         and b at the quadrature points, the velocity as given (callable or nodal)."""
-        nodal = None
+        nodal = sf = None
         given = velocity
         mesh = self.deformed_mesh(d_new)
         gb = self.geometry_basis(mesh)
@@ -311,15 +316,46 @@ class ALETransport:
         elif velocity is not None and np.shape(velocity) == (2, self.n_nodes):  # nodal values
             velocity = self.material_frame(velocity, node_velocity)
             nodal = velocity
-            velocity = self.mesh_velocity_at_qp(gb, velocity)
+            if self.solenoidal:
+                sf = self.solenoidal_field(mesh, velocity, gb)
+                velocity = sf["qp"]
+            else:
+                velocity = self.mesh_velocity_at_qp(gb, velocity)
         conv = self.convective_velocity(w, velocity)
         # the geometry's basis is the transport's own when their elements agree (P2 on curved
         # P2 geometry, P1 on straight): built once per configuration
         same = type(gb.elem) is type(lagrange_element(mesh, self.order))
         pr = self.problem_at(mesh, conv if np.any(conv) else None, t_new, basis=gb if same else None)
+        pr.velocity_field = None if sf is None else sf["dofs"]
         if extras is not None:
-            extras.update(gb=gb, w=w, conv=conv, given=given, nodal=nodal, t=t_new)
+            extras.update(gb=gb, w=w, conv=conv, given=given, nodal=nodal, t=t_new, sf=sf)
         return pr, nodal
+
+    def solenoidal_field(self, mesh, velocity_nodes: np.ndarray, gb: Basis | None = None) -> dict:
+        """``velocity_nodes`` (2, n_nodes) on the configuration ``mesh`` projected onto the P3
+        fields weakly divergence free against P2 on the liquid
+        (:func:`~streamer.physics.solenoidal.project_solenoidal`; kept at the material's
+        elements and on the fixed boundaries): its DOFs ("dofs", element
+        :func:`~streamer.physics.solenoidal.velocity_element`), values "qp" (2, n_elems, n_qp) and
+        divergence "div" at the transport's quadrature points, values "facet" on the boundary."""
+        from .solenoidal import project_solenoidal, velocity_element
+
+        if not isinstance(self.mesh, MeshTri2):
+            raise TypeError("the solenoidal projection needs a P2-geometry (MeshTri2) mesh")
+        if "_fixed_facets" not in self.__dict__:
+            facets = np.asarray(self.mesh.boundary_facets())
+            free = [np.asarray(self.mesh.boundaries[b]) for b in self.free_boundaries]
+            self._fixed_facets = np.setdiff1d(facets, np.concatenate(free)) if free else facets
+        t0 = time.perf_counter()
+        dofs = project_solenoidal(mesh, velocity_nodes, np.flatnonzero(~self._mat),
+                                  np.flatnonzero(self._mat), self._fixed_facets, solver=self.solver)
+        gb = gb or self.geometry_basis(mesh)
+        vq = Basis(mesh, velocity_element(), quadrature=gb.quadrature).interpolate(dofs)
+        fb, _ = self._boundary_facets(mesh)
+        vfq = fb.with_element(velocity_element()).interpolate(dofs)
+        self.timings["projection_s"] = self.timings.get("projection_s", 0.0) + time.perf_counter() - t0
+        return {"dofs": dofs, "qp": np.asarray(vq.value), "div": np.asarray(vq.grad[0, 0] + vq.grad[1, 1]),
+                "facet": np.asarray(vfq.value)}
 
     # ------------------------------------------------------------------ conservative form
     def _fluid_indicator(self, nqp: int) -> np.ndarray:
@@ -389,6 +425,8 @@ class ALETransport:
     def _divergence_at_qp(self, ex: dict) -> np.ndarray:
         """∇·b of the material velocity at the quadrature points of the new configuration."""
         gb, given = ex["gb"], ex["given"]
+        if ex.get("sf") is not None:
+            return ex["sf"]["div"]
         if ex["nodal"] is not None:
             return sum(np.asarray(gb.interpolate(ex["nodal"][k]).grad[k]) for k in range(2))
         if callable(given):  # central differences of the given field
@@ -430,7 +468,9 @@ class ALETransport:
         # boundary flux ∮ χ_f c b·n φ_i with b = conv + w the material velocity there
         given = ex["given"]
         fb, fg = self._boundary_facets(pr.mesh)
-        if ex["nodal"] is not None:
+        if ex.get("sf") is not None:
+            bf = ex["sf"]["facet"]
+        elif ex["nodal"] is not None:
             bf = np.array([np.asarray(fg.interpolate(ex["nodal"][k])) for k in range(2)])
         elif callable(given):
             xf = np.asarray(fb.global_coordinates())
@@ -444,6 +484,20 @@ class ALETransport:
         if np.any(bf):
             E = E + asm(BilinearForm(lambda u, v, w: w["chi"] * u * dot(w["b"], w.n) * v), fb, b=bf, chi=chif)
         return E.tocsr()
+
+    def make_conservative(self, pr: TransportProblem, velocity_nodes: np.ndarray | None,
+                          solenoidal: dict | None = None) -> TransportProblem:
+        """The steady problem ``pr`` (on a configuration at rest, w = 0, its convective velocity
+        the nodal field ``velocity_nodes`` (2, n_nodes) interpolated like the geometry) turned into
+        the conservative form in place: its operator A gains :meth:`conservative_operator`, so
+        its residual sums to ∮ c b·n + ∫ R − ∫ f (a static start of the conservative scheme)."""
+        gb = self.geometry_basis(pr.mesh)
+        conv = np.zeros(self.qp_shape) if pr._b is None else np.asarray(pr._b)
+        ex = {"gb": gb, "w": np.zeros(self.qp_shape), "conv": conv, "given": None,
+              "nodal": velocity_nodes, "t": 0.0, "sf": solenoidal}
+        pr.A = (pr.A + self.conservative_operator(pr, ex)).tocsr()
+        pr.assembled.append("conservative")
+        return pr
 
     def galerkin_mass_times(self, x: np.ndarray) -> np.ndarray:
         """M(d) c for a state vector x = [c, d]: the Galerkin mass on the configuration d (the
@@ -581,11 +635,14 @@ class ALETransport:
         new = State(t_new, self.join(c, d_new), dt, state.step + 1, (state.t, state.x))
         new.info = {"newton_iterations": rep.iterations, "factorizations": rep.factorizations}
         new.hist = {"c0": c0, "ch": ch, "dcdt": c0 * c + ch, "node_velocity": node_velocity,
-                    "velocity_nodes": nodal, "crosswind": K_dc}
+                    "velocity_nodes": nodal, "crosswind": K_dc,
+                    "velocity_field": getattr(pr, "velocity_field", None)}
         if cons:
             # the step's discrete residual at the solution, on every DOF: summed over all test
             # functions it is the global balance (the diagnostics use it as the consistent flux)
-            new.hist.update(mass_c=pr.M @ c, mass_c_prev=mc_n, gcl_q=Q_new, residual=fun(c, False)[0])
+            mc = pr.M @ c
+            new.hist.update(mass_c=mc, mass_c_prev=mc_n, gcl_q=Q_new, residual=fun(c, False)[0],
+                            storage_rate=float(c0 * mc.sum() + mass_hist.sum()))
         return new, pr, new.info
 
     def _conservative_step_operator(self, pr, ex, state, dt, d_new, scheme):
