@@ -211,6 +211,13 @@ SCHEMA: dict[str, Any] = {
             "cache": Key("bool", True, doc="transport = 'replay': keep each phase's assembled "
                          "problem and factorisation"),
         },
+        "transport": {  # stage 4b: the substrate's transport on the moving mesh
+            "ale_form": Key("str", "convective", choices=("convective", "conservative"),
+                            doc="ALE form on the moving mesh: 'convective' (non-conservative: "
+                            "dc/dt + (u - w).grad c) or 'conservative' (d(Jc)/dt + div(c (u - w)) "
+                            "with the discrete geometric conservation law: the global balance "
+                            "closes to the solver tolerance)"),
+        },
         "transport_mesh": {  # stage 4b: the transport's own mesh (the paper's sizes by default)
             "interface_size": _len(5.0e-6, "coupled transport: size on the biofilm surface"),
             "biofilm_size": _len(6.67e-6, "coupled transport: size inside the biofilm"),
@@ -415,6 +422,7 @@ class Numerics:
     max_steps: int = 1_000_000
     transport_mesh: dict = field(default_factory=dict)
     replay: dict = field(default_factory=dict)
+    transport_ale_form: str = "convective"
 
     @property
     def transport_time_scheme(self) -> str:
@@ -851,7 +859,8 @@ def _build(d: dict) -> Scene:
             mesh_motion_radius=n["fsi"]["mesh_motion_radius"], predictor=n["fsi"]["predictor"],
             newton_tol=n["fsi"]["newton_tol"],
             min_det=n["fsi"]["min_det"], kick=n["fsi"]["kick"], max_steps=n["time"]["max_steps"],
-            transport_mesh=dict(n["transport_mesh"]), replay=dict(n["replay"])),
+            transport_mesh=dict(n["transport_mesh"]), replay=dict(n["replay"]),
+            transport_ale_form=n["transport"]["ale_form"]),
         write_fields=d["output"]["fields"],
         write_figures=d["output"]["figures"],
         raw=d,
