@@ -80,6 +80,10 @@ class ChannelModel:
     flow: FlowSolution | None = None
     transport: TransportProblem | None = None
     build_time_s: float = 0.0
+    #: Newton iterations per shock-capturing stage (None: the solver's default)
+    dc_maxit: int | None = None
+    #: what the steady transport solved (see :meth:`solve_transport`), None without the term
+    shock_capturing: dict | None = None
 
     @property
     def unknowns(self) -> dict[str, int]:
@@ -140,9 +144,19 @@ class ChannelModel:
         t0 = time.perf_counter()
         c0 = self.scene.materials.inlet_concentration
         kw = {"monitor": monitor} if monitor is not None else {}
+        if self.dc_maxit is not None:
+            kw["dc_maxit"] = self.dc_maxit
         r = solve_steady(pr, np.full(pr.ndofs, c0), c0, **kw)
         self.timings["transport_solve_s"] = time.perf_counter() - t0
         self.newton_iterations = r.iterations
+        # which equation the solution solves (results["shock_capturing"]; run() records a
+        # solution of another limiter ramp than the requested one as a failure)
+        info = getattr(r, "shock_capturing", None)
+        self.shock_capturing = None if info is None else {
+            "requested_ramp": info["requested_ramp"], "solved_ramp": info["solved_ramp"],
+            "converged": bool(info["converged"]), "method": info["method"],
+            "newton_iterations": int(info["dc_iterations"]),
+            "stages": [{"ramp": a, "iterations": int(b), "converged": bool(c)} for a, b, c in info["stages"]]}
         return r.x
 
     def diagnostics(self, c: np.ndarray) -> tuple[dict, dict]:
@@ -223,6 +237,14 @@ class ChannelModel:
             results.update(res)
             if prof is not None:
                 profiles["surface"] = prof
+            if self.shock_capturing is not None:
+                results["shock_capturing"] = self.shock_capturing
+                if not self.shock_capturing["converged"]:
+                    failures["shock_capturing"] = (
+                        "the steady transport's Newton did not reach the requested limiter ramp "
+                        f"δ = D + {self.shock_capturing['requested_ramp']:g} ν_max; the results "
+                        f"solve the equation with δ = D + {self.shock_capturing['solved_ramp']:g} "
+                        "ν_max (results.shock_capturing)")
         results["mesh"] = post_solve(failures, "mesh_quality", mesh_quality, self.mesh, default={})
         results["timings_s"] = dict(self.timings)
         return RunResult(scene=sc, results=results, mesh=self.mesh, basis=basis, fields=fields,
