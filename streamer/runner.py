@@ -11,7 +11,30 @@ from pathlib import Path
 
 from .scene import Scene, SceneError, with_later_keys
 
-__all__ = ["resume_point", "run_in_folder", "finished_run"]
+__all__ = ["resume_point", "run_in_folder", "finished_run", "is_chained_replay"]
+
+
+def is_chained_replay(scene: Scene) -> bool:
+    """True for a replay that records its own FSI cycle first (``numerics.replay.fsi_end > 0``,
+    no source): :func:`run_in_folder` runs it as two runs, ``OUT/fsi`` then ``OUT/replay``."""
+    rp = scene.numerics.replay
+    return scene.physics.transport == "replay" and not rp.get("source") and rp.get("fsi_end", 0) > 0
+
+
+def chain_scenes(scene: Scene, out) -> dict[str, Scene]:
+    """The two validated scenes of a chained replay (:func:`is_chained_replay`): the FSI to
+    ``fsi_end`` with its recording, then the transport replaying it to ``numerics.time.end``."""
+    import json
+
+    from .scene import scene_from_dict
+
+    rp = scene.numerics.replay
+    base = scene.to_dict()
+    fsi = scene_from_dict(base, ["physics.transport='off'", "numerics.replay.fsi_end=0.0",
+                                 f"numerics.time.end={rp['fsi_end']!r}"])
+    replay = scene_from_dict(base, ["numerics.replay.fsi_end=0.0", "numerics.replay.record_window=0.0",
+                                    f"numerics.replay.source={json.dumps(str(Path(out) / 'fsi'))}"])
+    return {"fsi": fsi, "replay": replay}
 
 
 def resume_point(scene: Scene, folder) -> tuple:
@@ -21,6 +44,10 @@ def resume_point(scene: Scene, folder) -> tuple:
     from .fsi_model import is_fsi_scene, scene_fingerprint
     from .observers import load_checkpoint
 
+    if is_chained_replay(scene):
+        raise SceneError(f"--resume {str(folder)!r} is not allowed with scene {scene.name!r}: it "
+                         "runs the FSI and then the replay, each continuing from its own "
+                         f"checkpoint; expected the same command with --out {str(folder)!r}")
     if not is_fsi_scene(scene):
         raise SceneError(f"--resume {str(folder)!r} is not allowed: scene {scene.name!r} does not "
                          "step in time (only unsteady or elastic channel scenes checkpoint)")
@@ -75,6 +102,8 @@ def run_in_folder(scene: Scene, out, quiet: bool = True, resume: str | Path | No
     from .model import run_scene
 
     out = Path(out)
+    if is_chained_replay(scene):
+        return _run_chain(scene, out, quiet, command)
     kwargs = {}
     if resume is not None:
         state, rows = resume_point(scene, resume)
@@ -86,3 +115,74 @@ def run_in_folder(scene: Scene, out, quiet: bool = True, resume: str | Path | No
         result.results["command"] = command
     write_run(result, out)
     return result
+
+
+def _continue_or_run(scene: Scene, folder: Path, quiet: bool, command: str | None):
+    """Run ``scene`` into ``folder``, or continue it from the checkpoint a stopped run of the
+    same scene left there; None when a finished run of it is already there."""
+    if finished_run(scene, folder) is not None:
+        return None
+    resume = None
+    if (folder / "checkpoint.npz").exists():
+        try:
+            resume_point(scene, folder)
+            resume = folder
+        except SceneError:  # another scene's checkpoint, or one at the end: start afresh
+            resume = None
+    return run_in_folder(scene, folder, quiet=quiet, resume=resume, command=command)
+
+
+def _run_chain(scene: Scene, out: Path, quiet: bool, command: str | None):
+    """A chained replay: the FSI with its recording into ``out/fsi``, then the replayed transport
+    into ``out/replay``; a finished part is reused and a stopped one continued, so that the same
+    command after an interruption picks up where it stopped. Returns the replay's
+    :class:`~streamer.results.RunResult` (the FSI's when the FSI stopped short or left no cycle,
+    with the reason in its failures); ``out/summary.json`` names both parts."""
+    import json
+
+    from .io import write_json
+    from .replay import CYCLE_FILE, REPORT_FILE
+
+    scenes = chain_scenes(scene, out)
+    out.mkdir(parents=True, exist_ok=True)
+    if not quiet:
+        rp = scene.numerics.replay
+        print(f"part 1 of 2: the FSI to t = {rp['fsi_end']:g} s, recording its last "
+              f"{rp['record_window']:g} s (into {out / 'fsi'}/)")
+    fsi = _continue_or_run(scenes["fsi"], out / "fsi", quiet, command)
+    parts = {"fsi": str(out / "fsi"), "replay": str(out / "replay")}
+    if fsi is not None and fsi.failures:
+        return fsi
+    if not (out / "fsi" / CYCLE_FILE).exists():
+        report = out / "fsi" / REPORT_FILE
+        why = json.loads(report.read_text()).get("reason") if report.exists() else "no recording"
+        if fsi is None:  # a finished FSI without a cycle, read back: run nothing, say why
+            fsi = run_in_folder(scenes["fsi"], out / "fsi", quiet=True, command=command)
+        fsi.failures["replay"] = (f"the FSI left no cycle to replay ({why}); the replay was not "
+                                  f"run. Expected a tail that oscillates by t = "
+                                  f"{scene.numerics.replay['fsi_end']:g} s: a later "
+                                  "numerics.replay.fsi_end, or a larger numerics.fsi.kick")
+        write_json(out / "summary.json", {"chain": parts, "failures": fsi.failures,
+                                          "scene": scene.to_dict()})
+        return fsi
+    if not quiet:
+        print(f"part 2 of 2: the substrate replayed to t = {scene.numerics.t_end:g} s "
+              f"(into {out / 'replay'}/)")
+    replay = _continue_or_run(scenes["replay"], out / "replay", quiet, command)
+    if replay is None:  # finished before: its summary holds the results
+        from .results import RunResult
+
+        summary = json.loads((out / "replay" / "summary.json").read_text())
+        results = dict(summary["results"], unknowns=summary.get("unknowns", {}),
+                       wall_time_s=summary.get("wall_time_s"), groups=summary.get("groups", {}))
+        replay = RunResult(scenes["replay"], results, None, None, {})
+    fsi_summary = json.loads((out / "fsi" / "summary.json").read_text())
+    r = replay.results
+    write_json(out / "summary.json", {
+        "chain": parts, "scene": scene.to_dict(), "failures": replay.failures,
+        "groups": r.get("groups", {}), "unknowns": r.get("unknowns", {}),
+        "results": {k: v for k, v in r.items()
+                    if k not in ("groups", "unknowns", "components", "wall_time_s")},
+        "fsi_results": {k: v for k, v in fsi_summary.get("results", {}).items()
+                        if k in ("tip_ux", "tip_uy", "drag", "lift", "t_final", "wall_time_s")}})
+    return replay

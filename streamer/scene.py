@@ -207,7 +207,12 @@ SCHEMA: dict[str, Any] = {
                                  "seconds and write cycle.npz (one period) at the end (0: none); "
                                  "at least two periods"),
             "source": Key("str", "", doc="transport = 'replay': the folder of the FSI run whose "
-                          "cycle.npz drives the transport"),
+                          "cycle.npz drives the transport ('' with fsi_end > 0: this run makes it)"),
+            "fsi_end": Key("float", 0.0, minimum=0.0, exclusive=False, unit="s",
+                           doc="transport = 'replay' without a source: run the FSI first, to this "
+                           "time, recording its last record_window (into OUT/fsi), then replay "
+                           "it to numerics.time.end (into OUT/replay); one command for the "
+                           "moving streamer's Sherwood numbers (0: the source is given)"),
             "cache": Key("bool", True, doc="transport = 'replay': keep each phase's assembled "
                          "problem and factorisation"),
         },
@@ -327,7 +332,8 @@ KEYS_ADDED_LATER = {("boundaries", "outlet"): "traction-free",
                     ("physics", "tail_motion_frequency_scale"): 1.0,
                     ("physics", "tail_motion_evenness"): 0.0,
                     ("physics", "max_reynolds"): 1000.0,
-                    ("numerics", "time", "max_steps"): 1_000_000}
+                    ("numerics", "time", "max_steps"): 1_000_000,
+                    ("numerics", "replay", "fsi_end"): 0.0}
 
 #: keys that only guard against runs outside the model's validity or beyond any machine: they
 #: change no result, so they are not part of a scene's identity (fingerprints, cache keys)
@@ -760,10 +766,20 @@ def _fsi_checks(d: dict) -> None:
         raise SceneError(f"physics.transport = {p['transport']!r} is not available with "
                          f"flow = {p['flow']!r} and structure = {p['structure']!r}: expected "
                          "'off', 'coupled' or 'replay' (substrate on the moving mesh)")
-    if p["transport"] == "replay" and not n["replay"]["source"]:
+    rp = n["replay"]
+    if rp["fsi_end"] > 0 and (p["transport"] != "replay" or rp["source"]):
+        raise SceneError(f"numerics.replay.fsi_end = {rp['fsi_end']!r} is not allowed here: it "
+                         "runs the FSI first for a replay without a source; expected "
+                         "physics.transport = 'replay' and numerics.replay.source = ''")
+    if rp["fsi_end"] > 0 and not 0 < rp["record_window"] <= rp["fsi_end"]:
+        raise SceneError(f"numerics.replay.record_window = {rp['record_window']!r} is not "
+                         f"allowed with fsi_end = {rp['fsi_end']!r}: the FSI records its last "
+                         "record_window seconds; expected 0 < record_window <= fsi_end")
+    if p["transport"] == "replay" and not rp["source"] and not rp["fsi_end"] > 0:
         raise SceneError("numerics.replay.source = '' is not allowed with transport = 'replay': "
                          "expected the folder of an FSI run recorded with "
-                         "numerics.replay.record_window > 0")
+                         "numerics.replay.record_window > 0, or numerics.replay.fsi_end > 0 to "
+                         "run that FSI first in the same run")
     if p["transport"] in ("coupled", "replay"):
         tm, r = n["transport_mesh"], g["head"]["diameter"] / 2
         for k in ("interface_size", "biofilm_size"):
