@@ -18,6 +18,7 @@ for _name, _value in (("OPENBLAS_NUM_THREADS", "1"), ("KMP_BLOCKTIME", "0")):
 import argparse  # noqa: E402
 import json  # noqa: E402
 import logging  # noqa: E402
+import math  # noqa: E402
 import sys  # noqa: E402
 import time  # noqa: E402
 from pathlib import Path  # noqa: E402
@@ -101,6 +102,26 @@ def _fmt_result(k: str, v) -> str:
     return f"  {k:16s} {head}; mean, amplitude and frequency {note}"
 
 
+def resume_estimate(rows: list[dict], t: float, t_end: float, dt: float) -> str:
+    """The wall time a resumed run will take, from the checkpointed series: the steps left times
+    the median wall time of the steps recorded so far (their ``wall_s`` differences; a restart's
+    jump is an outlier the median ignores)."""
+    import numpy as np
+
+    from .observers import format_duration
+
+    left = max(0, math.ceil((t_end - t) / dt - 1e-9))
+    wall = np.array([r.get("wall_s", np.nan) for r in rows], dtype=float)
+    d = np.diff(wall)
+    d = d[np.isfinite(d) & (d > 0)]
+    if d.size == 0:
+        return f"resuming at t = {t:.4g} s: {left} steps left; a wall-time estimate follows after the first steps"
+    per = float(np.median(d))
+    return (f"resuming at t = {t:.4g} s: {left} steps left; wall-time estimate: about "
+            f"{format_duration(left * per)} ({per:.2g} s a step, the median of the {d.size} steps "
+            "checkpointed so far; an estimate: Newton's effort and retries vary over the run)")
+
+
 def _announce(scene) -> None:
     """What the run will do and roughly how long it takes, before it starts."""
     from .model import estimate_elements
@@ -132,12 +153,15 @@ def cmd_run(args) -> int:
     scene = load_scene(args.scene, args.set)  # SceneError before any output exists
     out = check_out(args.out or args.resume or Path("results") / scene.name,
                     "--out" if args.out or not args.resume else "--resume")  # before any solve
+    rows = None
     if args.resume:
-        resume_point(scene, args.resume)  # refused here, before anything is printed or written
+        state, rows = resume_point(scene, args.resume)  # refused here, before anything is written
     if not args.quiet:
         print(f"scene {scene.name!r}: {scene.description}")
         _print_groups(scene)
         _announce(scene)
+        if rows:
+            print(resume_estimate(rows, state.t, scene.numerics.t_end, scene.numerics.dt))
     command = "streamer " + " ".join(
         a if a and all(c not in a for c in " ;&|'\"$") else repr(a) for a in (argv_of(args)))
     result = run_in_folder(scene, out, quiet=args.quiet, resume=args.resume, command=command)

@@ -336,3 +336,20 @@ def test_steady_flow_shows_reynolds_and_newton(monkeypatch):
                     no_slip_boundaries=("head_surface",), progress=True, solver="scipy")
     assert "Stokes solve" in seen
     assert any("Newton at Re = " in s and ": iteration 1, residual" in s for s in seen), seen
+
+
+def test_resume_says_up_front_how_long_the_rest_takes():
+    from streamer.cli import resume_estimate
+
+    rows = [{"t": 1e-3 * k, "wall_s": w} for k, w in enumerate([2.0, 3.0, 4.0, 5.0, 0.5, 1.5])]
+    text = resume_estimate(rows, 5e-3, 1.0, 1e-3)  # the restart's jump (5.0 -> 0.5) ignored
+    assert "995 steps left" in text and "about 17 min" in text and "estimate" in text, text
+    assert "follows after the first steps" in resume_estimate(rows[:1], 0.0, 1.0, 1e-3)
+
+
+def test_format_duration():
+    from streamer.observers import format_duration
+
+    assert [format_duration(x) for x in (40, 720, 3 * 3600, 5 * 86400)] == [
+        "40 s", "12 min", "3.0 h", "5.0 days"]
+    assert format_duration(float("nan")) == "unknown"
