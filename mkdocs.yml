@@ -22,6 +22,8 @@ markdown_extensions:
   - admonition
   - tables
   - pymdownx.details
+  - pymdownx.highlight:
+      pygments_lang_class: true  # a code block's language as a class: extra.css wraps ```text
   - pymdownx.superfences
   - pymdownx.arithmatex:
       generic: true

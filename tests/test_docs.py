@@ -120,11 +120,12 @@ def test_documented_commands_use_valid_scenes_and_keys():
     checked = 0
     for rel in sorted(_pages()):
         text = (LESSONS / rel).read_text()
-        for scene, sets in cmd.findall(text):
+        # a command broken over lines with `\` continuations is one command
+        for scene, sets in cmd.findall(text.replace("\\\n", " ")):
             if scene.startswith("-") or scene.upper() == scene:  # SCENE placeholders
                 continue
             overrides = re.findall(r"--set\s+(\S+)", sets)
-            overrides = [o.rstrip("`).,;:") for o in overrides]
+            overrides = [o.rstrip("`).,;:").strip("'") for o in overrides]  # shell quotes
             try:
                 load_scene(scene, overrides)
             except SceneError as exc:
