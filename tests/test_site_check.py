@@ -1,7 +1,8 @@
 """The browser check of the documentation site (lessons/scripts/check_site.py) can fail.
 
-The DOM checks run on hand-made DOMs (no browser). The end-to-end test loads two small pages
-in headless Chromium — one right, one with every fault the check looks for; it needs Chromium
+The DOM checks run on hand-made DOMs (no browser). The end-to-end test loads small pages in
+headless Chromium — one right, one with every fault the check looks for, one with a display
+formula and one with code lines wider than their column at 1280 px; it needs Chromium
 (`apt-get install chromium`), which .ci/run installs, and is skipped, saying so, without it.
 The check of the real site runs in .ci/run after `mkdocs build --strict -d site-ci`.
 """
@@ -25,8 +26,8 @@ URL = f"http://{ORIGIN}/page/"
 
 
 def _dom(body: str, **report) -> str:
-    rep = {"mathjax": "typeset", "broken_images": [], "wide_tables": [], "fonts": [],
-           "blank_glyphs": 0, "resources": []} | report
+    rep = {"mathjax": "typeset", "broken_images": [], "wide_tables": [], "wide_blocks": [],
+           "width": 1440, "fonts": [], "blank_glyphs": 0, "resources": []} | report
     return (f"<html><head></head><body>{body}<pre id=\"{cs.MARK}\">"
             f"{json.dumps(rep).replace('<', '&lt;')}</pre></body></html>")
 
@@ -56,6 +57,10 @@ def test_a_clean_page_passes():
     ("<p>x</p>", {"resources": ["https://fonts.gstatic.com/roboto.woff2"]}, ["fonts.gstatic.com"]),
     ("<p>x</p>", {"broken_images": [f"http://{ORIGIN}/missing.png"]}, ["did not load", "missing.png"]),
     ("<p>x</p>", {"wide_tables": ["case ... : verdict"]}, ["wider than the page", "verdict"]),
+    ("<p>x</p>", {"wide_blocks": ["formula by 55 px: \\[ \\int_\\Omega"], "width": 1280},
+     ["formula wider than its column at 1280 px by 55 px", "\\int_\\Omega"]),
+    ("<p>x</p>", {"wide_blocks": ["code block by 9 px: streamer run standard"], "width": 1280},
+     ["code block wider than its column at 1280 px", "streamer run standard"]),
     ("<p>x</p>", {"blank_glyphs": 12}, ["12 typeset characters without a glyph"]),
     ("<p>x</p>", {"fonts": ["MJXTEX:error"]}, ["fonts that did not load", "MJXTEX"]),
 ])
@@ -64,6 +69,13 @@ def test_each_fault_is_reported(body, report, words):
     text = " | ".join(problems)
     for w in words:
         assert w in text, (w, problems)
+
+
+def test_the_wide_load_leaves_formulas_and_code_to_the_narrow_one():
+    """check() measures tables at 1440 px and formulas and code blocks at 1280 px."""
+    dom = _dom("<p>x</p>", wide_blocks=["code block by 9 px: streamer run standard"])
+    assert cs.problems_of(dom, URL, ORIGIN, blocks=False) == []
+    assert cs.BLOCK_WINDOW[0] == 1280 and cs.WINDOW[0] == 1440
 
 
 def test_a_page_whose_scripts_did_not_finish_fails():
@@ -90,9 +102,13 @@ def test_in_chromium_a_good_page_passes_and_a_bad_one_shows_every_fault(tmp_path
     shutil.copytree(ROOT / "lessons" / "javascripts", site / "javascripts")
     (site / "figures").mkdir()
     shutil.copy(ROOT / "lessons" / "figures" / "lesson1_disk.png", site / "figures" / "disk.png")
-    page = "<html><head><meta charset=\"utf-8\">{head}</head><body><article>{body}</article></body></html>"
+    # a text column of 600 px, as the theme's article is a column narrower than the window
+    page = ("<html><head><meta charset=\"utf-8\">{head}</head><body>"
+            '<article style="width: 600px">{body}</article></body></html>')
     (site / "index.html").write_text(page.format(head=MATHJAX_CONFIG, body=(
         '<p>Inline <span class="arithmatex">\\(\\Phi^2 = k L^2/(D c_0)\\)</span>.</p>'
+        '<div class="arithmatex">\\[ \\eta = \\frac{\\tanh \\Phi}{\\Phi} \\]</div>'
+        "<pre><code>streamer run standard \\\n  --out runs/standard</code></pre>"
         '<img src="figures/disk.png"><table><thead><tr><th>a</th><th>b</th></tr></thead>'
         "<tbody><tr><td>1</td><td>2</td></tr></tbody></table>")))
     wide = "".join(f"<th>column number {i}</th>" for i in range(40))
@@ -101,8 +117,26 @@ def test_in_chromium_a_good_page_passes_and_a_bad_one_shows_every_fault(tmp_path
         head=MATHJAX_CONFIG + '<script src="https://cdn.example.org/x.js"></script>',
         body=('<p>raw \\(x\\) text</p><span class="arithmatex">\\(\\frac{1}\\)</span>'
               f'<img src="missing.png"><table><thead><tr>{wide}</tr></thead></table>')))
+    # an overlong display formula, and overlong code lines: one in a block that scrolls in its
+    # own box (as the theme's do), one in a collapsed <details>
+    long_tex = " + ".join(f"\\frac{{\\partial c_{{{i}}}}}{{\\partial t}}" for i in range(30))
+    (site / "formula").mkdir()
+    (site / "formula" / "index.html").write_text(page.format(head=MATHJAX_CONFIG, body=(
+        f'<p>An equation:</p><div class="arithmatex">\\[ {long_tex} = 0 \\]</div>')))
+    long_cmd = "streamer run standard " + " ".join(f"--set numerics.key{i}=1" for i in range(12))
+    (site / "code").mkdir()
+    (site / "code" / "index.html").write_text(page.format(head=MATHJAX_CONFIG, body=(
+        f'<div class="highlight"><pre style="overflow: auto"><code>{long_cmd}</code></pre></div>'
+        f"<details><summary>script</summary><pre><code>lesson_{long_cmd}</code></pre></details>")))
     results = cs.check(site, _browser(), budget_ms=20000)
     assert results["index.html"] == [], results["index.html"]
     bad = " | ".join(results["bad/index.html"])
     for words in ("'\\\\('", "error node", "cdn.example.org", "missing.png", "wider than the page"):
         assert words in bad, (words, bad)
+    formula = results["formula/index.html"]
+    assert len(formula) == 1 and "formula wider than its column at 1280 px" in formula[0], formula
+    assert "\\frac{\\partial c_{0}}" in formula[0], formula  # named by its TeX
+    code = results["code/index.html"]
+    assert len(code) == 2 and all("code block wider than its column at 1280 px" in c
+                                  for c in code), code
+    assert "streamer run standard --set" in code[0] and "lesson_streamer" in code[1], code

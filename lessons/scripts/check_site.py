@@ -18,7 +18,13 @@ fails if, after its scripts ran, it
   element, or as a CSS ``url(…)``, anything from another host (links ``<a href>`` are fine);
 * has an image that did not load (``naturalWidth == 0``);
 * has a table wider than the page's text column in a 1440 × 900 window (its last columns
-  would be off-screen).
+  would be off-screen);
+* has a display formula (MathJax's ``mjx-container[display="true"]``, the ``.arithmatex``
+  block) or a code block (``pre``, ``.highlight``) wider than its column in a 1280 × 900 window:
+  content that scrolls sideways in its box (``scrollWidth > clientWidth`` + 2 px) or that lies
+  beyond the article's content box. Collapsed ``<details>`` are opened first. Each page is
+  loaded a second time for this, at 1280 px; the message names the element's first characters
+  (a formula's TeX).
 
 Chromium is found as ``chromium`` (Debian's package, ``apt-get install chromium``),
 ``chromium-browser`` or ``google-chrome``, or given with ``--browser``.
@@ -43,9 +49,12 @@ from urllib.parse import urljoin, urlsplit
 MARK = "streamer-site-check"
 #: the browser window [px]: a common laptop screen; every table must fit its width
 WINDOW = (1440, 900)
+#: the narrower window [px] in which every display formula and code block must fit its column
+BLOCK_WINDOW = (1280, 900)
 #: the observer put into every page: lazy images made eager, then after load (and the page's
 #: typesetting) a <pre id=MARK> with images that did not load, tables wider than the page,
-#: font states, glyph-less characters and every resource URL the page loaded
+#: formulas and code blocks wider than their column, the window's width, font states,
+#: glyph-less characters and every resource URL the page loaded
 OBSERVER = """<script>(function () {
   Array.prototype.forEach.call(document.images, function (i) { i.loading = "eager"; });
   function wide() {  // tables wider than their column: the headers that lie beyond it
@@ -59,6 +68,38 @@ OBSERVER = """<script>(function () {
     });
     return out;
   }
+  // display formulas' TeX, kept before MathJax replaces it (this runs before the typesetting)
+  var TEX = Array.prototype.map.call(document.querySelectorAll("div.arithmatex"), function (d) {
+    return [d, d.textContent]; });
+  var BLOCKS = 'div.arithmatex, mjx-container[display="true"], pre, div.highlight';
+  function overflowing() {  // display formulas and code blocks wider than their column
+    var out = [];
+    Array.prototype.forEach.call(document.querySelectorAll("details"), function (d) {
+      d.open = true; });  // a collapsed block overflows once opened
+    var article = document.querySelector("article") || document.body;
+    var r = article.getBoundingClientRect(), st = getComputedStyle(article);
+    var left = r.left + parseFloat(st.paddingLeft) + parseFloat(st.borderLeftWidth);
+    var right = r.right - parseFloat(st.paddingRight) - parseFloat(st.borderRightWidth);
+    Array.prototype.forEach.call(article.querySelectorAll(BLOCKS), function (b) {
+      if (b.parentElement.closest(BLOCKS)) return;  // measured with its outer block
+      var parts = [b].concat(Array.prototype.slice.call(
+        b.querySelectorAll("pre, code, mjx-container, mjx-math")));
+      var excess = 0;
+      parts.forEach(function (e) {  // content beyond its own box (it scrolls) or beyond the column
+        if (e.clientWidth > 0) excess = Math.max(excess, e.scrollWidth - e.clientWidth);
+        var box = e.getBoundingClientRect();
+        if (box.width > 0) excess = Math.max(excess, box.right - right, left - box.left);
+      });
+      if (excess > 2) {
+        var math = b.matches("div.arithmatex, mjx-container");
+        var tex = TEX.filter(function (t) { return t[0] === b || t[0].contains(b); });
+        var text = math && tex.length ? tex[0][1] : b.textContent;
+        out.push((math ? "formula" : "code block") + " by " + Math.round(excess) + " px: " +
+          text.replace(/\\s+/g, " ").trim().slice(0, 70));
+      }
+    });
+    return out;
+  }
   function report(mathjax, blanks) {
     var bad = Array.prototype.filter.call(document.images, function (i) {
       return !i.complete || i.naturalWidth === 0; }).map(function (i) { return i.src; });
@@ -67,7 +108,7 @@ OBSERVER = """<script>(function () {
     var fonts = [];
     document.fonts.forEach(function (f) { fonts.push(f.family + ":" + f.status); });
     pre.textContent = JSON.stringify({mathjax: mathjax, broken_images: bad, wide_tables: wide(),
-      fonts: fonts, blank_glyphs: blanks,
+      wide_blocks: overflowing(), width: window.innerWidth, fonts: fonts, blank_glyphs: blanks,
       resources: performance.getEntriesByType("resource").map(function (e) { return e.name; })});
     document.body.appendChild(pre);
   }
@@ -211,12 +252,13 @@ class _Quiet(http.server.SimpleHTTPRequestHandler):
         pass
 
 
-def dump_dom(browser: str, url: str, profile: Path, budget_ms: int, timeout_s: float) -> str:
+def dump_dom(browser: str, url: str, profile: Path, budget_ms: int, timeout_s: float,
+             window: tuple[int, int] = WINDOW) -> str:
     cmd = [browser, "--headless", "--no-sandbox", "--disable-gpu", "--disable-dev-shm-usage",
            "--disable-background-networking", "--disable-component-update", "--disable-sync",
            "--disable-extensions", "--disable-default-apps", "--no-first-run",
            "--no-default-browser-check", "--mute-audio", f"--user-data-dir={profile}",
-           f"--window-size={WINDOW[0]},{WINDOW[1]}",
+           f"--window-size={window[0]},{window[1]}",
            # offline: every other host goes through a proxy on a closed port (loopback is direct)
            "--proxy-server=http://127.0.0.1:9", f"--virtual-time-budget={budget_ms}",
            "--dump-dom", url]
@@ -227,16 +269,35 @@ def dump_dom(browser: str, url: str, profile: Path, budget_ms: int, timeout_s: f
     return proc.stdout
 
 
-def problems_of(dom: str, url: str, origin: str, static: _Page | None = None) -> list[str]:
-    """The problems of one page, from its DOM after the scripts ran."""
+def _report(dom: str) -> tuple[_Page, dict | None]:
     page = _Page()
     page.feed(dom)
     page.close()
+    return page, (json.loads(page.report) if page.report is not None else None)
+
+
+NO_REPORT = ("the observer did not report: the page's scripts did not finish (raise --budget?) "
+             "or failed")
+
+
+def block_problems(rep: dict) -> list[str]:
+    """Display formulas and code blocks wider than their column, from the observer's report."""
+    width = rep.get("width", BLOCK_WINDOW[0])
     out = []
-    if page.report is None:
-        return ["the observer did not report: the page's scripts did not finish (raise "
-                "--budget?) or failed"]
-    rep = json.loads(page.report)
+    for b in rep.get("wide_blocks", []):
+        kind, rest = b.split(" by ", 1)
+        out.append(f"{kind} wider than its column at {width} px by {rest}")
+    return out
+
+
+def problems_of(dom: str, url: str, origin: str, static: _Page | None = None,
+                blocks: bool = True) -> list[str]:
+    """The problems of one page, from its DOM after the scripts ran (``blocks``: also its
+    formulas and code blocks wider than their column, else only its tables are measured)."""
+    page, rep = _report(dom)
+    out = []
+    if rep is None:
+        return [NO_REPORT]
     text = "".join(page.text)
     for d in DELIMITERS:
         n = text.count(d)
@@ -266,7 +327,10 @@ def problems_of(dom: str, url: str, origin: str, static: _Page | None = None) ->
     if rep["broken_images"]:
         out.append(f"images that did not load: {', '.join(rep['broken_images'])}")
     for t in rep["wide_tables"]:
-        out.append(f"table wider than the page at {WINDOW[0]} px, columns off-screen: {t}")
+        out.append(f"table wider than the page at {rep.get('width', WINDOW[0])} px, "
+                   f"columns off-screen: {t}")
+    if blocks:
+        out += block_problems(rep)
     return out
 
 
@@ -309,7 +373,13 @@ def check(site: Path, browser: str, budget_ms: int = 20000, timeout_s: float = 1
                 static.feed(page.read_text(encoding="utf-8"))
                 profile = Path(tmp) / f"profile-{len(results)}"
                 dom = dump_dom(browser, url, profile, budget_ms, timeout_s)
-                results[rel] = problems_of(dom, url, origin, static)
+                found = problems_of(dom, url, origin, static, blocks=False)
+                # again in the narrower window: formulas and code blocks must fit their column
+                _, narrow = _report(dump_dom(browser, url, profile, budget_ms, timeout_s,
+                                             BLOCK_WINDOW))
+                found += block_problems(narrow) if narrow is not None else [
+                    f"at {BLOCK_WINDOW[0]} px: {NO_REPORT}"]
+                results[rel] = found
         finally:
             server.shutdown()
             server.server_close()
