@@ -41,9 +41,8 @@ reassembled on the current configuration)
   a0 Δt_n Q(X_{n+½}, w_n) − a2 Δt_{n−1} Q(X_{n−½}, w_{n−1}) (:meth:`ALETransport.gcl_operator`):
   c ≡ 1 with b = 0 stays 1 to round-off on any motion and step sequence. In the material (the
   biofilm) b = w̄: no flux, each element keeps its substrate as it deforms (a compressed tail
-  concentrates it). SUPG weighs the strong conservative residual ∂_t c|_χ + (b − w)·∇c + c ∇·b
-  − ∇·(D∇c) + R − f (the c ∇·b term added; the lagged crosswind viscosity keeps the convective
-  strong residual). Cost per step: one more assembly on the midpoint configuration (the
+  concentrates it). SUPG (and the lagged crosswind viscosity) keep the convective strong
+  residual (:meth:`ALETransport.conservative_operator` says why). Cost per step: one more assembly on the midpoint configuration (the
   previous one is kept) and the flux operator; a replayed phase keeps them with its problem.
 * SUPG is consistent on the moving mesh: its test function τ (b − w)·∇v weighs the whole
   residual, the ALE time derivative included; so does the shock-capturing residual.
@@ -422,37 +421,21 @@ class ALETransport:
             Q = Q - asm(BilinearForm(lambda u, v, w: w["chi"] * u * dot(w["w"], w.n) * v), fb, w=wf, chi=chif)
         return Q.tocsr()
 
-    def _divergence_at_qp(self, ex: dict) -> np.ndarray:
-        """∇·b of the material velocity at the quadrature points of the new configuration."""
-        gb, given = ex["gb"], ex["given"]
-        if ex.get("sf") is not None:
-            return ex["sf"]["div"]
-        if ex["nodal"] is not None:
-            return sum(np.asarray(gb.interpolate(ex["nodal"][k]).grad[k]) for k in range(2))
-        if callable(given):  # central differences of the given field
-            xq = np.asarray(gb.global_coordinates())
-            h = 1e-6 * float(np.ptp(self.nodes0, axis=1).max())
-            out = np.zeros(xq.shape[1:])
-            for k in range(2):
-                e = np.zeros((2, 1, 1))
-                e[k] = h
-                bp = np.asarray(given(xq + e, ex["t"]), float) * np.ones(self.qp_shape)
-                bm = np.asarray(given(xq - e, ex["t"]), float) * np.ones(self.qp_shape)
-                out += (bp[k] - bm[k]) / (2 * h)
-            return out
-        return np.zeros(self.qp_shape[1:])
-
     def conservative_operator(self, pr: TransportProblem, ex: dict) -> sp.csr_matrix:
         """What turns the convective form of ``pr`` into the conservative one on Ω^{n+1}, with the
         mesh velocity w^{n+1} (the BDF one) in the fluid:
 
-            E1_ij = −∫ φ_j (conv + χ_f w)·∇φ_i − ∫ φ_i conv·∇φ_j + ∫ τ (conv·∇φ_i) φ_j ∇·b
-                    + ∮ χ_f φ_j (conv + w)·n φ_i
+            E1_ij = −∫ φ_j (conv + χ_f w)·∇φ_i − ∫ φ_i conv·∇φ_j + ∮ χ_f φ_j (conv + w)·n φ_i
 
         (conv = b − w, 0 in the material; the first two undo ``pr``'s Galerkin convection and
-        put the flux form in its place; the third is SUPG's share of the strong conservative
-        residual, c ∇·b; the last the boundary flux). The step replaces w by the GCL's mesh
-        velocity with :meth:`gcl_operator`."""
+        put the flux form in its place; the last is the boundary flux). The step replaces w by
+        the GCL's mesh velocity with :meth:`gcl_operator`.
+
+        SUPG keeps the convective strong residual: the conservative one has c ∇·b more, zero for
+        the exact (solenoidal) velocity, so either is consistent; but ∇·b_h of a Taylor–Hood
+        velocity is zero only weakly (against P1), not pointwise, and τ (b·∇φ_i) c ∇·b_h is a
+        source that a uniform field in the liquid would feel (measured: c up to 1.2 c₀ on the
+        coarse streamer with P1 on the FSI mesh's own, weakly solenoidal, velocity)."""
         from skfem import BilinearForm, asm
         from skfem.helpers import dot, grad
 
@@ -460,11 +443,8 @@ class ALETransport:
         nq = basis.X.shape[1]
         chi = self._fluid_indicator(nq)
         a = conv + chi[None] * wq
-        tau = np.zeros(basis.dx.shape) if pr._tau_qp is None else pr._tau_qp
-        divb = self._divergence_at_qp(ex) * chi if pr._tau_qp is not None else np.zeros(basis.dx.shape)
-        E = asm(BilinearForm(lambda u, v, w: -u * dot(w["a"], grad(v)) - v * dot(w["cv"], grad(u))
-                             + w["tau"] * dot(w["cv"], grad(v)) * u * w["divb"]),
-                basis, a=a, cv=conv, tau=tau, divb=divb)
+        E = asm(BilinearForm(lambda u, v, w: -u * dot(w["a"], grad(v)) - v * dot(w["cv"], grad(u))),
+                basis, a=a, cv=conv)
         # boundary flux ∮ χ_f c b·n φ_i with b = conv + w the material velocity there
         given = ex["given"]
         fb, fg = self._boundary_facets(pr.mesh)
