@@ -29,10 +29,6 @@ from .scene import SceneError, load_scene, shipped_scenes  # noqa: E402
 STAGES = ("1", "2", "3", "turek-hron", "4b")
 
 
-def _fmt_groups(groups: dict) -> str:
-    return ", ".join(f"{k} = {v:.4g}" for k, v in groups.items())
-
-
 def check_out(path, flag: str = "--out") -> Path:
     """Refuse (:class:`SceneError`, before any solve) an output folder that cannot be one: an
     existing file, a path through a file, or under a folder this user cannot write to."""
