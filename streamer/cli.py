@@ -56,8 +56,11 @@ def _print_groups(scene) -> None:
     g = scene.geometry
     length = {"slab": "L", "disk": "d_disk"}.get(g.kind, "d")
     what = {"slab": f"L = slab thickness {g.thickness:g} m", "disk": f"d_disk = disk diameter {g.diameter:g} m"}
+    groups = scene.groups()
+    if not groups:  # e.g. a structure without flow or substrate
+        return
     print(f"dimensionless groups and time scales ({what.get(g.kind, f'd = head diameter {g.head_diameter:g} m')}):")
-    for line in describe_groups(scene.groups(), length):
+    for line in describe_groups(groups, length):
         print(f"  {line}")
 
 
@@ -83,7 +86,7 @@ def sherwood_hint() -> str:
 
 def _fmt_result(k: str, v) -> str:
     if not isinstance(v, dict):
-        return f"  {k:16s} {v:.6g}"
+        return f"  {k:16s} {v:.6g}" if v == v else f"  {k:16s} not computed for this scene"
     if v.get("periodic") and v.get("mean") is not None:
         line = (f"  {k:16s} limit cycle: mean {v['mean']:.6g}, amplitude {v['amplitude']:.4g}")
         f = v.get("frequency")
@@ -118,6 +121,13 @@ def resume_estimate(rows: list[dict], t: float, t_end: float, dt: float) -> str:
             "checkpointed so far; an estimate: Newton's effort and retries vary over the run)")
 
 
+def is_streamer_without_transport(scene) -> bool:
+    """A streamer in flow (not a Turek-Hron flag or a structure alone) with no substrate."""
+    g, p = scene.geometry, scene.physics
+    return (g.kind == "channel" and p.flow != "none" and g.tail_shape != "flag"
+            and p.transport == "off")
+
+
 def _announce(scene) -> None:
     """What the run will do and roughly how long it takes, before it starts."""
     from .model import estimate_elements
@@ -133,7 +143,7 @@ def _announce(scene) -> None:
         print(f"time stepping: {n} steps of numerics.time.dt = {t.dt:g} s to numerics.time.end = "
               f"{t.t_end:g} s; a wall-time estimate (steps left x the measured time a step) "
               "follows after the first few steps")
-    if scene.geometry.kind == "channel" and scene.physics.transport == "off":
+    if is_streamer_without_transport(scene):
         print("mass transfer: none (physics.transport = 'off'); for Sherwood numbers see "
               "'streamer run --help' (physics.transport = 'coupled' or 'replay')")
 
@@ -185,7 +195,7 @@ def cmd_run(args) -> int:
             print(_fmt_result(k, r[k]))
         print(f"  unknowns         {json.dumps({k: int(v) for k, v in r['unknowns'].items()})}")
         print(f"  wall time        {r['wall_time_s']:.2f} s")
-        if not any(k in r for k in ("Sh_mean", "surface_flux")):
+        if is_streamer_without_transport(scene):
             print("  (no mass transfer computed: physics.transport = "
                   f"{scene.physics.transport!r}; see 'streamer run --help' for Sherwood numbers)")
         print(f"wrote the run's files to {out}/")

@@ -353,3 +353,15 @@ def test_format_duration():
     assert [format_duration(x) for x in (40, 720, 3 * 3600, 5 * 86400)] == [
         "40 s", "12 min", "3.0 h", "5.0 days"]
     assert format_duration(float("nan")) == "unknown"
+
+
+def test_printed_summary_skips_what_a_scene_does_not_compute(tmp_path, capsys):
+    """A structure alone: no empty group header, no 'drag nan', no Sherwood hint."""
+    from streamer.cli import _fmt_result, is_streamer_without_transport
+
+    assert "nan" not in _fmt_result("drag", float("nan"))
+    assert "not computed" in _fmt_result("drag", float("nan"))
+    assert is_streamer_without_transport(load_scene("standard"))
+    assert not is_streamer_without_transport(load_scene("turek-hron-csm1"))
+    assert not is_streamer_without_transport(load_scene("turek-hron-fsi2"))
+    assert not is_streamer_without_transport(load_scene("static"))
