@@ -138,8 +138,15 @@ def _announce(scene) -> None:
     est = estimate_elements(scene, scene.numerics.max_elements)
     print(f"mesh: about {est.total:.3g} elements (estimated before meshing)")
     n = steps_in_time(scene.raw)
-    if n is not None:
-        t = scene.numerics
+    t = scene.numerics
+    fsi_end = t.replay.get("fsi_end", 0.0) if not t.replay.get("source") else 0.0
+    if n is not None and scene.physics.transport == "replay" and fsi_end > 0:  # a chained replay
+        print(f"time stepping in two parts: the FSI, {max(1, round(fsi_end / t.dt))} steps of "
+              f"numerics.time.dt = {t.dt:g} s to numerics.replay.fsi_end = {fsi_end:g} s, then the "
+              f"replayed substrate, {n} steps to numerics.time.end = {t.t_end:g} s; a wall-time "
+              "estimate (steps left x the measured time a step) follows after the first few "
+              "steps of each")
+    elif n is not None:
         print(f"time stepping: {n} steps of numerics.time.dt = {t.dt:g} s to numerics.time.end = "
               f"{t.t_end:g} s; a wall-time estimate (steps left x the measured time a step) "
               "follows after the first few steps")

@@ -365,3 +365,20 @@ def test_printed_summary_skips_what_a_scene_does_not_compute(tmp_path, capsys):
     assert not is_streamer_without_transport(load_scene("turek-hron-csm1"))
     assert not is_streamer_without_transport(load_scene("turek-hron-fsi2"))
     assert not is_streamer_without_transport(load_scene("static"))
+
+
+def test_announcement_counts_the_steps(capsys):
+    from streamer.cli import _announce
+
+    _announce(load_scene("standard"))
+    out = capsys.readouterr().out
+    assert "5000 steps of numerics.time.dt = 0.0002 s to numerics.time.end = 1 s" in out
+    assert "wall-time estimate" in out and "mass transfer: none" in out
+    _announce(load_scene("static"))
+    assert "time stepping" not in capsys.readouterr().out
+    from streamer.scene import shipped_scenes
+
+    if "paper" in shipped_scenes():  # the FSI, then the replay
+        _announce(load_scene("paper"))
+        out = capsys.readouterr().out
+        assert "two parts" in out and "2500 steps" in out and "then the replayed substrate" in out
