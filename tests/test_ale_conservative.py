@@ -174,10 +174,12 @@ def _coupled_rows(form, end="1e-3"):
 
 
 def test_the_moving_streamers_balance_closes_in_the_conservative_form():
-    """inflow − outflow − uptake − d/dt ∫c on the kicked streamer (coarse meshes, five steps of
-    variable... equal Δt, BDF1 then BDF2) with the conservative form: at every step, the
-    first included, to 10⁻⁴ uptakes. What is left is the algebraic residual Newton leaves
-    (tolerance 10⁻⁸ on the step, relative to c₀; measured ≤ 5·10⁻¹⁰ uptakes)."""
+    """inflow − outflow − uptake − d/dt ∫c on the kicked streamer (coarse meshes, five steps,
+    BDF1 then BDF2) with the conservative form: at every step, the first included, to 10⁻⁴
+    uptakes. What is left is the algebraic residual Newton leaves (tolerance 10⁻⁸ on the
+    step, relative to c₀; measured ≤ 5·10⁻¹⁰ uptakes). This checks the bookkeeping, not the
+    field: with the velocity interpolated from the FSI mesh the conservative field is not
+    physical (ale_transport's module docstring)."""
     rows = _coupled_rows("conservative")
     assert len(rows) == 6
     for r in rows[1:]:

@@ -42,8 +42,20 @@ reassembled on the current configuration)
   c ≡ 1 with b = 0 stays 1 to round-off on any motion and step sequence. In the material (the
   biofilm) b = w̄: no flux, each element keeps its substrate as it deforms (a compressed tail
   concentrates it). SUPG (and the lagged crosswind viscosity) keep the convective strong
-  residual (:meth:`ALETransport.conservative_operator` says why). Cost per step: one more assembly on the midpoint configuration (the
-  previous one is kept) and the flux operator; a replayed phase keeps them with its problem.
+  residual (:meth:`ALETransport.conservative_operator` says why). Cost per step: one more
+  assembly on the midpoint configuration (the previous one is kept) and the flux operator; a
+  replayed phase keeps them with its problem.
+
+  **Use with a divergence-free velocity only.** The two forms' Galerkin terms differ by
+  ∫ φ_i c ∇·b_h, zero only for a velocity that is divergence free *pointwise* (weakly against
+  P1, as a Taylor–Hood field on its own mesh, is not enough once c varies). The velocity
+  interpolated from the FSI mesh is not: on the quick preset's meshes (FSI 60 µm, transport
+  10 µm on Γ) the conservative form gives Sh̄₀ = −12.7 (c down to −0.36 c₀) where the
+  convective form gives 38.4, while its balance closes to 3·10⁻¹⁰ uptakes. Removing the
+  defect needs an exactly solenoidal transfer that keeps the no-slip tangential velocity
+  (an H(div) projection alone does not: Raviart–Thomas RT1/RT2, pointwise divergence free,
+  put Sh̄₀ at 57 / 51); the P3/P2 projection of :mod:`streamer.physics.solenoidal` removes the
+  weak divergence against P2 only, and is not enough either.
 * SUPG is consistent on the moving mesh: its test function τ (b − w)·∇v weighs the whole
   residual, the ALE time derivative included; so does the shock-capturing residual.
 * Shock capturing in time is *lagged*: the crosswind viscosity ν_K of a step is evaluated from

@@ -1,5 +1,12 @@
 """A velocity carried from another mesh, made divergence free where the transport sees it.
 
+**Experimental, not used by default** (``ALETransport(solenoidal=True)``): measured on the coarse
+test streamer (FSI 60 µm, transport 40 µm on Γ) the projection removes ∫ q ∇·b for every P2 q
+(10⁻¹⁷, from 1.2·10⁻⁴) with a 0.9 % change of the velocity, but the convective form's Sh̄₀ moves
+from 106.7 to 133.8 and the conservative form's static state is not physical (Sh̄₀ 0.5, then
+c beyond 10³ c₀ within five steps): a weak constraint leaves the pointwise divergence, which the
+conservative form's ∫ φ_i c ∇·b sees wherever c varies.
+
 The FSI's Taylor–Hood velocity is weakly divergence free on the FSI mesh (against its P1
 pressures); interpolated onto the transport mesh it is not, and the conservative transport turns
 ∇·b_h into sources and sinks of substrate (c ∇·b_h: a uniform c₀ does not stay c₀). The
