@@ -221,7 +221,9 @@ SCHEMA: dict[str, Any] = {
                             doc="ALE form on the moving mesh: 'convective' (non-conservative: "
                             "dc/dt + (u - w).grad c) or 'conservative' (d(Jc)/dt + div(c (u - w)) "
                             "with the discrete geometric conservation law: the global balance "
-                            "closes to the solver tolerance)"),
+                            "closes to the solver tolerance; experimental: with the velocity "
+                            "interpolated from the FSI mesh, not divergence free there, the "
+                            "substrate field is not physical)"),
         },
         "transport_mesh": {  # stage 4b: the transport's own mesh (the paper's sizes by default)
             "interface_size": _len(5.0e-6, "coupled transport: size on the biofilm surface"),
