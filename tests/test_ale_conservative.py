@@ -31,7 +31,7 @@ def box_flow(x, t):
 
 class SwirlMotion:
     """Interior motion whose displacement gradient has rank 2 (the two components with their
-    own shape and phase): along a straight path the element areas are then really quadratic in
+    own shape; zero at t = 0): along a straight path the element areas are then really quadratic in
     time. (verification.ale_mms.Motion moves every node in one direction, so its areas are
     linear in time and any time quadrature of the mesh velocity satisfies the GCL.)"""
 
@@ -41,7 +41,7 @@ class SwirlMotion:
     def displacement(self, X, t):
         w = 2 * np.pi / self.T
         return self.a * np.array([np.sin(np.pi * X[0]) * np.sin(np.pi * X[1]) * np.sin(w * t),
-                                  np.sin(2 * np.pi * X[0]) * np.sin(np.pi * X[1]) * np.sin(w * t + 1.0)])
+                                  np.sin(2 * np.pi * X[0]) * np.sin(np.pi * X[1]) * np.sin(w * t)])
 
 
 def _box(order, curved, form, velocity, c_init, scheme="bdf2", motion=SwirlMotion(),
@@ -82,7 +82,7 @@ def test_closed_box_with_shock_capturing_keeps_its_substrate():
 
 def test_the_convective_form_does_not_keep_it():
     """The same box in the non-conservative form loses or gains substrate at the level of its
-    time-discretisation error (measured 7·10⁻⁴ relative): the box test can fail."""
+    time-discretisation error (measured 3·10⁻⁴ relative): the box test can fail."""
     err, _, _ = _box(2, True, "convective", box_flow, _bumpy)
     assert err.max() > 1e-6, err
 
@@ -104,7 +104,7 @@ def test_uniform_field_with_flow_and_dirichlet_data_stays_uniform():
 def test_a_gcl_on_the_end_configuration_breaks_uniformity(monkeypatch):
     """The mesh-velocity flux evaluated on the new configuration instead of the path's midpoint
     (a BDF scheme without the GCL's time quadrature): c ≡ 1 no longer stays 1 (measured
-    2·10⁻² here, against 10⁻¹⁴ with the midpoint)."""
+    1.5·10⁻² here, against 10⁻¹⁴ with the midpoint)."""
     orig = at.ALETransport.gcl_operator
     monkeypatch.setattr(at.ALETransport, "gcl_operator",
                         lambda self, a, b, dt: orig(self, b - 0.5 * (b - a), b + 0.5 * (b - a), dt))
@@ -141,8 +141,11 @@ def test_a_convective_time_derivative_breaks_conservation(monkeypatch):
     assert err.max() > 1e-6, err
 
 
-def test_time_order_is_two_in_the_conservative_form():
-    s = ale_mms.time_study(dts=(0.04, 0.02, 0.01), n=4, t_end=0.4, form="conservative")
+@pytest.mark.parametrize("motion", [ale_mms.Motion(), SwirlMotion()], ids=["one-direction", "swirl"])
+def test_time_order_is_two_in_the_conservative_form(motion):
+    """Also under the swirling motion, whose element areas are quadratic in time along each
+    step (the GCL's time quadrature at work; measured 2.01, the convective form 1.94)."""
+    s = ale_mms.time_study(dts=(0.04, 0.02, 0.01), n=4, t_end=0.4, form="conservative", motion=motion)
     assert abs(s["observed_order"] - 2.0) <= BAND, s
 
 
