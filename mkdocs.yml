@@ -83,7 +83,9 @@ nav:
           - "The full preset": verification/stage4b/full_preset.md
           - "The tail's readings": verification/stage4b/tail_readings.md
           - "The recorded motion, prescribed": verification/stage4b/prescribed_motion.md
-          - "Refinement and what accuracy costs": verification/stage4b/refinement.md
+          - "The motion faster and reshaped": verification/stage4b/prescribed_shape.md
+          - "Time-step refinement": verification/stage4b/time_step.md
+          - "Mesh refinement and what accuracy costs": verification/stage4b/refinement.md
           - "Fig. 7: the Re sweep": verification/stage4b/fig7.md
           - "What a step costs": verification/stage4b/step_cost.md
           - "Transport mesh": verification/stage4b_mesh.md
