@@ -130,7 +130,7 @@ def groups() -> list[Group]:
           "(Fig. 2's time stamps), —"),
          ("harmonic of the tip frequency dominating Sh̄",
           f"{full['Sh_frequency_over_tip_frequency']}", "2"),
-         ("substrate balance defect, last period", f"{full['balance']['last_period_max']:.2f} "
+         ("substrate balance defect, last period (convective ALE form)", f"{full['balance']['last_period_max']:.2f} "
           "uptakes", "—")])
 
     fig7 = _load("stage4b_fig7_medium/fig7.json")["fits"]
