@@ -62,6 +62,7 @@ def test_reference_solves_the_requested_equation(reference):
     _, out = reference
     info = out.results["shock_capturing"]
     assert info["converged"] and info["solved_ramp"] == info["requested_ramp"] == 0.0
+    assert info["stages"][0]["converged"] and info["stages"][0]["iterations"] > 4  # see below
     assert "shock_capturing" not in out.failures
 
 
@@ -79,8 +80,9 @@ def test_similarity_of_the_static_sherwood_number(reference, lam):
 
 def test_unreached_limiter_is_flagged_in_the_summary(reference, tmp_path):
     """Forced non-convergence (4 Newton iterations per stage, where the requested ramp needs
-    ≥ 10): the continuation stops at a smoother ramp; the run says which equation it solved,
-    in results.shock_capturing and as a failure (the CLI then exits with an error)."""
+    more — test_reference_solves_the_requested_equation checks how many): the continuation
+    stops at a smoother ramp; the run says which equation it solved, in results.shock_capturing
+    and as a failure (the CLI then exits with an error)."""
     model, _ = reference
     m = ChannelModel(scene=model.scene, mesh=model.mesh, components=[], dc_maxit=4)
     out = m.run()

@@ -164,14 +164,17 @@ def test_newton_iterations_on_the_sharp_layer():
     assert np.abs(pr.residual(r.x)[pr.free]).max() < 1e-9 * np.abs(pr.load() - pr.A @ pr.dirichlet_values()).max()
 
 
-def test_homotopy_in_the_limiter_ramp():
-    """P2, n = 16: direct Newton stalls at the layer (the limiter is only C¹); the homotopy
-    δ = D + r ν_max, r = 1, 1/4, … , 0, reaches the requested term and a true root of it."""
-    pr = _dc(stage2.inflow_problem(16, 1e4, math.pi / 6, "step", 2))
+def test_stalled_newton_recovers_the_requested_ramp():
+    """P2, n = 16, with the former regularisation κ = 10⁻³: plain Newton stalls at the layer
+    (backtracking on ‖F‖∞ accepts ever smaller steps); the damped Newton (NLEQ-ERR) or, failing
+    that, the continuation δ = D + r ν_max, r = 1/16, … , 0, reaches the requested term and a
+    true root of it. With the default κ = 3·10⁻³ plain Newton converges directly."""
+    pr = _dc(stage2.inflow_problem(16, 1e4, math.pi / 6, "step", 2), dc_eps=1e-3)
     r = solve_steady(pr, pr.dirichlet_values(), 1.0)
     info = r.shock_capturing
     assert not info["stages"][0][2]  # the direct attempt did not converge ...
-    assert info["converged"] and info["ramp"] == 0.0 and info["stages"][-1][2]  # ... the homotopy did
+    assert info["converged"] and info["stages"][-1][2]  # ... a later stage did
+    assert info["ramp"] == info["solved_ramp"] == info["requested_ramp"] == 0.0
     assert pr.dc_ramp == 0.0  # restored
     scale = np.abs(pr.residual(pr.dirichlet_values())[pr.free]).max()
     assert np.abs(pr.residual(r.x)[pr.free]).max() < 1e-8 * scale
@@ -189,6 +192,20 @@ def test_layer_aligned_with_the_flow_is_damped_not_removed(theta):
     r = solve_steady(_dc(base), base.dirichlet_values(), 1.0)
     assert r.shock_capturing["converged"]
     assert stage2.overshoot(r.x) <= 0.6 * before
+
+
+def test_solver_reports_an_unreached_ramp():
+    """Forced non-convergence (dc_maxit = 5 on the case above, where r = 0 needs 17 damped
+    iterations and r = 1 needs 4): the solution returned solves a
+    smoother limiter, the record says which (``converged`` False, ``solved_ramp`` > the
+    requested 0), the problem holds that ramp, and the result is marked not converged."""
+    pr = _dc(stage2.inflow_problem(16, 1e4, math.pi / 6, "step", 2), dc_eps=1e-3)
+    r = solve_steady(pr, pr.dirichlet_values(), 1.0, dc_maxit=5)
+    info = r.shock_capturing
+    assert info["requested_ramp"] == 0.0 and not info["converged"] and not r.converged
+    assert info["solved_ramp"] > 0.0 and pr.dc_ramp == info["solved_ramp"]
+    scale = np.abs(pr.residual(pr.dirichlet_values())[pr.free]).max()
+    assert np.abs(pr.residual(r.x)[pr.free]).max() < 1e-8 * scale  # a root of *that* equation
 
 
 def test_scene_key_default_and_override():

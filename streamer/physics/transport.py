@@ -41,8 +41,11 @@ the flow, C = ``dc_constant``. Choices, and why:
 
 * *Consistency.* ν vanishes with R_h: |R| is smoothed as √(R² + ε_R²) − ε_R, which is exactly
   0 at R = 0, and |∇c| as √(|∇c|² + ε_g²) > 0, with ε_g = κ c_ref/h⊥, ε_R = |b| ε_g
-  (κ = ``dc_eps`` = 10⁻³, c_ref = ``dc_scale`` or the largest Dirichlet datum): differences
-  far below the data range over an element do not count. For smooth solutions
+  (κ = ``dc_eps`` = 3·10⁻³, c_ref = ``dc_scale`` or the largest Dirichlet datum): differences
+  below a few 10⁻³ of the data range over an element do not count. Every quantity in ν is a
+  ratio of like quantities or scales with h⊥ and |b| (no absolute floor in m, s or mol m⁻³),
+  so a scene scaled in every length (u0/λ, k/λ²) gives the same discrete equation
+  (tests/test_dc_similarity.py). For smooth solutions
   ν = O(h^{p+1}) (P1: plus the O(D) of the Δc_h it cannot represent, which the limiter removes)
   and the MMS orders of SUPG are kept.
 * *Codina's limiter* s(ν_raw − D): only the part of ν_raw above the physical D is added (none
@@ -50,6 +53,16 @@ the flow, C = ``dc_constant``. Choices, and why:
   (r = ``dc_ramp``, 0 by default; the steady solver may raise it temporarily, see
   :func:`streamer.solvers.steady.solve_steady`). The smooth cap ν ≤ ν_max = |b| h⊥ (twice
   full crosswind upwinding) only bites where reaction or source dominate R at a small gradient.
+* *κ = 3·10⁻³, not 10⁻³* (the value before issue 26): with 10⁻³ the term is a near-kink in
+  |∇c_h| and Newton's convergence on the channel meshes depended on the mesh's round-off: the
+  static streamer converged directly on the shipped mesh but not on a gmsh mesh of the same
+  sizes meshed in units of d (41 586 triangles; stuck at r = 1/64 after the continuation), nor
+  with 10 µm on Γ (plain Newton stalled, the continuation stopped at r = 1/4, Sh̄ 25.05 where
+  the r = 0 root is 28.14). With 3·10⁻³ plain Newton converges directly on all of these (8 – 11
+  iterations); with 10⁻² too (7), but the P1 step inflow then keeps 1.03 % over/undershoot
+  (> the 1 % acceptance) and the flow-aligned case 5.8 %: κ must stay below the tolerance the
+  term is to meet. The shipped static Sh̄₀ moves from 24.793 (κ = 10⁻³) to 24.514 (plain SUPG
+  on the same mesh: 23.900).
 * *Element means* (not point values) make ν one smooth function per element: the P2 residual
   changes sign inside an element, which makes the pointwise |R| kink and Newton stall.
 * *Crosswind only*: SUPG already puts τ|b|² of diffusion along the streamlines.
@@ -59,8 +72,9 @@ the flow, C = ``dc_constant``. Choices, and why:
 
 The price: the term also acts in *unresolved* boundary layers (R_h is large there although
 nothing oscillates) and thickens them. On the static streamer (P2) the surface concentration,
-hence Sh, is sensitive to that: Sh̄ +31 % with 20 µm on Γ, +11 % with 10 µm, +0.4 % on the
-paper's 5 µm mesh (uptake < 1 % on all three); P1 with 20 µm: uptake +4.5 %, Sh̄ +48 %.
+hence Sh, is sensitive to that: with κ = 10⁻³, Sh̄ +31 % with 20 µm on Γ, +11 % with 10 µm
+(uptake < 1 %); P1 with 20 µm: uptake +4.5 %, Sh̄ +48 %. On the paper's 5 µm mesh, against
+plain SUPG's 23.900: +3.7 % with κ = 10⁻³ (24.793), +2.6 % with the default 3·10⁻³ (24.514).
 Mesh studies of Sh should be read with this in mind (or run with the term off).
 
 The term makes the problem nonlinear for any kinetics. Its exact Jacobian (∂ν/∂c included) is
@@ -154,7 +168,8 @@ class TransportProblem:
     dc_constant : C of ν_K = ½ C h⊥ |R_h| / |∇c_h| [-]
     dc_scale : concentration scale c_ref [mol m⁻³] of the regularisation (default: the largest
         |Dirichlet datum| at t = 0, or 1)
-    dc_eps : κ, relative regularisation of |∇c| and |R| (ε_g = κ c_ref/h⊥) [-]
+    dc_eps : κ, relative regularisation of |∇c| and |R| (ε_g = κ c_ref/h⊥) [-]; 3·10⁻³ (the
+        module docstring says why)
     dc_mode : "element" (ν from element RMS values, default) or "pointwise"
     dc_ramp : r, width of the limiter's C¹ ramp δ = D + r ν_max [-]
     basis : a prebuilt skfem basis of ``mesh`` with this element (default: built here)
@@ -176,7 +191,7 @@ class TransportProblem:
     shock_capturing: bool = False
     dc_constant: float = 0.7
     dc_scale: float | None = None
-    dc_eps: float = 1e-3
+    dc_eps: float = 3e-3
     dc_mode: str = "element"
     dc_ramp: float = 0.0
     #: an already built basis of this mesh, element and quadrature (a caller that needs one

@@ -26,7 +26,9 @@ Why the damping strategy matters: the term's limiter switches ν on over a ramp 
 channel meshes, so the Jacobian changes by O(1) over a short distance and a full Newton step
 often leaves its region of validity. Plain Newton with backtracking on ‖F‖∞ then stalls
 (steps of 10⁻³ accepted for dozens of iterations, ‖F‖ stuck at 10⁻⁴ – 10⁻³ of its start: the
-static streamer with 10 µm on Γ, the P2 step inflow). The monotonicity test of NLEQ-ERR on
+static streamer with 10 µm on Γ, the P2 step inflow, both with the former regularisation
+κ = 10⁻³; the default κ = 3·10⁻³ is the main cure, see
+:mod:`streamer.physics.transport`). The monotonicity test of NLEQ-ERR on
 the *simplified Newton correction* ‖J(x_k)⁻¹F(x_k + λΔx_k)‖ instead of ‖F‖, with its predicted
 damping factors, is invariant under scaling of the equations (hence of the scene's units)
 and reaches the requested equation there in 10 – 60 iterations. (It is not the first
