@@ -57,6 +57,7 @@ nav:
       - "3. The static streamer": lesson3.md
       - "4. ALE and fluid–structure interaction": lesson4.md
       - "5. Mass transfer to a moving body": lesson5.md
+      - "6. Transport on a moving mesh": lesson6.md
   - Reproduction: reproduction.md
   - Verification:
       - The ladder: verification/index.md

@@ -18,7 +18,7 @@ def test_results_table_and_readme_are_up_to_date(capsys):
     assert headline.main(["--check"]) == 0, capsys.readouterr().out
 
 
-@pytest.mark.parametrize("page", ["index.md", "reproduction.md", "lesson5.md"])
+@pytest.mark.parametrize("page", ["index.md", "reproduction.md", "lesson6.md"])
 def test_pages_that_quote_the_headline_include_the_one_file(page):
     assert INCLUDE in (ROOT / "lessons" / page).read_text(encoding="utf-8")
 

@@ -30,7 +30,8 @@ FIGURES = {
     "lesson2_head_in_stream.py": ["lesson2_head_fields.png", "lesson2_head_sherwood.png"],
     "lesson3_static.py": ["lesson3_fields.png", "lesson3_sherwood.png"],
     "lesson4_fsi.py": ["lesson4_added_mass.png", "lesson4_mesh.png", "lesson4_time.png", "lesson4_csm3.gif"],
-    "lesson5_moving.py": ["lesson5_static.png", "lesson5_moving.png", "lesson5_replay.png"],
+    "lesson5_moving.py": ["lesson5_static.png", "lesson5_moving.png"],
+    "lesson6_ale.py": ["lesson6_replay.png"],
 }
 
 
