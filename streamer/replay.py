@@ -303,6 +303,8 @@ class ReplayModel(CoupledModel):
     cache: bool = True
     _newtons: dict = field(default_factory=dict, repr=False)
     _static_row: dict = field(default_factory=dict, repr=False)
+    #: numerics.replay.periodic's record (streamer.replay_periodic)
+    periodic: dict = field(default_factory=dict, repr=False)
 
     def __post_init__(self):
         super().__post_init__()
@@ -343,6 +345,10 @@ class ReplayModel(CoupledModel):
             raise ValueError("replay: the state has no transport part")
         cyc, tr, n = self.cycle, self.transport, self.cycle.phases
         t_end = self.scene.numerics.t_end
+        from . import replay_periodic
+
+        if state.step == 0 and self.scene.numerics.replay.get("periodic", "march") == "shooting":
+            state = replay_periodic.shoot(self, state)  # the periodic state, a few periods before the end
         sub = state.aux["transport"]
         last = state
         k = state.step
@@ -366,6 +372,7 @@ class ReplayModel(CoupledModel):
             state.info = {"transport_newton_iterations": info["newton_iterations"],
                           "phase": j, "step_s": time.perf_counter() - t0}
             self._problem_now = pr
+            replay_periodic.observe_phase(self, sub, j)
             last = state
             yield state
 
@@ -389,6 +396,9 @@ class ReplayModel(CoupledModel):
         out["replay"] = {"period_s": self.cycle.period, "phases": self.cycle.phases,
                          "dt_s": self.cycle.dt, "recorded_dt_s": self.cycle.recorded_dt,
                          "periodicity_defect": self.cycle.defect, "cached_phases": len(self.transport._cache)}
+        from .replay_periodic import periodic_summary
+
+        out["replay"]["periodic"] = periodic_summary(self, series)
         return out
 
 

@@ -215,6 +215,22 @@ SCHEMA: dict[str, Any] = {
                            "moving streamer's Sherwood numbers (0: the source is given)"),
             "cache": Key("bool", True, doc="transport = 'replay': keep each phase's assembled "
                          "problem and factorisation"),
+            "periodic": Key("str", "march", choices=("march", "shooting"),
+                            doc="transport = 'replay': how the periodic substrate state is "
+                            "reached: 'march' (from the static state to numerics.time.end) or "
+                            "'shooting' (solved for by Newton-Krylov on the period map, then "
+                            "the last two periods before the end marched from it)"),
+            "periodic_tol": _pos(1e-8, "", "periodic = 'shooting': the periodicity residual "
+                                 "|c(t0 + T) - c(t0)| / |c(t0)| to reach (both BDF2 levels)"),
+            "periodic_jvp": Key("str", "chord", choices=("chord", "linearised", "finite-difference"),
+                                doc="periodic = 'shooting': each Krylov product is one period of "
+                                "the linearised transport, on the factorisations the phases' "
+                                "Newton solvers keep ('chord') or on exact Jacobians factorised "
+                                "at the trajectory ('linearised'), or the finite difference of "
+                                "the full transport's period ('finite-difference')"),
+            "periodic_precondition": Key("bool", True, doc="periodic = 'shooting': precondition "
+                                         "GMRES with the period-averaged generator, "
+                                         "I + (T L)^-1 M (clusters the slow modes)"),
         },
         "transport": {  # stage 4b: the substrate's transport on the moving mesh
             "ale_form": Key("str", "convective", choices=("convective", "conservative"),

@@ -28,6 +28,19 @@ well conditioned except for the few slowest modes (eigenvalue 1 − e^{−T/τ} 
 resolves in about as many iterations as there are such modes — independent of how slow they are,
 while marching needs ≈ τ/T periods per decade.
 
+Preconditioning (``preconditioner``, applied on the right, so that GMRES's residual is the
+true one): the slow modes make I − P' ill conditioned — with M ċ = −L c the semi-discrete
+problem, a mode of rate 1/τ (M⁻¹L's eigenvalue) has 1 − e^{−T/τ}, from ≈ T/τ (slow) to ≈ 1
+(fast). The *averaged-generator* preconditioner (:func:`averaged_generator_preconditioner`)
+
+    M_P⁻¹ = I + (T L̄)⁻¹ M̄,
+
+with L̄, M̄ the operators averaged over the period, maps each such mode to
+(1 − e^{−x})(1 + 1/x), x = T/τ, which lies in [1, 1.3] for every x > 0: the preconditioned
+operator's spectrum is clustered whatever the relaxation times (exactly so for a normal,
+time-invariant problem; a moving mesh and an advective operator make it approximate). One solve
+with L̄ per product.
+
 Forcing term (the GMRES tolerance, relative to ‖F(x_k)‖): ``forcing="eisenstat-walker"``
 (choice 2 of Eisenstat & Walker 1996, γ = 0.9, α = 2, with their safeguard γ η_{k−1}^α when it
 exceeds 0.1, capped at ``eta_max``; η_0 = ``eta_max``), floored at ``0.5 tol ‖x‖ / ‖F‖`` so that
@@ -53,7 +66,8 @@ from typing import Callable
 import numpy as np
 import scipy.sparse.linalg as spla
 
-__all__ = ["PeriodicResult", "PeriodicNotConverged", "solve_periodic"]
+__all__ = ["PeriodicResult", "PeriodicNotConverged", "solve_periodic",
+           "averaged_generator_preconditioner"]
 
 
 @dataclass
@@ -118,6 +132,7 @@ def solve_periodic(period_map: Callable[[np.ndarray], np.ndarray], x0: np.ndarra
                    tol: float = 1e-8, maxit: int = 20, forcing: str | float = "eisenstat-walker",
                    eta_max: float = 0.1, fd_eps: float = 1e-6, restart: int = 60,
                    max_products: int = 400, line_search: int = 3,
+                   preconditioner: Callable[[np.ndarray, np.ndarray], np.ndarray] | None = None,
                    raise_on_failure: bool = False) -> PeriodicResult:
     """The periodic state x = P(x) by Newton–Krylov (see the module docstring).
 
@@ -131,6 +146,7 @@ def solve_periodic(period_map: Callable[[np.ndarray], np.ndarray], x0: np.ndarra
     fd_eps : the finite difference's relative step (module docstring)
     restart : GMRES restart length; max_products: the limit on all products of the solve
     line_search : halvings of a Newton step that does not reduce ‖F‖ (each one period)
+    preconditioner : optional ``preconditioner(x, v)`` ≈ (I − P'(x))⁻¹ v, applied on the right
     raise_on_failure : raise :class:`PeriodicNotConverged` instead of returning converged=False
     """
     if isinstance(forcing, str):
@@ -194,10 +210,16 @@ def solve_periodic(period_map: Callable[[np.ndarray], np.ndarray], x0: np.ndarra
             h = fd_eps * max(xn, _norm(px)) / vn
             return v - (P(x + h * v) - px) / h
 
-        A = spla.LinearOperator((x.size, x.size), matvec=matvec, dtype=float)
+        if preconditioner is None:
+            A = spla.LinearOperator((x.size, x.size), matvec=matvec, dtype=float)
+        else:  # right preconditioning: (I − P') M⁻¹ y = −F, δ = M⁻¹ y
+            A = spla.LinearOperator((x.size, x.size), dtype=float,
+                                    matvec=lambda y, x=x: matvec(preconditioner(x, np.ravel(y))))
         budget = max_products - res.krylov_products
         delta, info = spla.gmres(A, -F, rtol=eta, atol=0.0, restart=min(restart, budget),
                                  maxiter=max(1, -(-budget // max(1, min(restart, budget)))))
+        if preconditioner is not None:
+            delta = preconditioner(x, delta)
         # (a finite-difference product's P evaluation is counted as a product, not a residual)
         if jvp is None:
             res.period_evaluations -= count[0]
@@ -232,3 +254,23 @@ def solve_periodic(period_map: Callable[[np.ndarray], np.ndarray], x0: np.ndarra
     if not res.converged and raise_on_failure:
         raise PeriodicNotConverged(f"shooting for the periodic state did not converge: {res.reason}", res)
     return res
+
+
+def averaged_generator_preconditioner(solve_L: Callable[[np.ndarray], np.ndarray],
+                                      mass: Callable[[np.ndarray], np.ndarray], period: float,
+                                      levels: int = 1) -> Callable[[np.ndarray, np.ndarray], np.ndarray]:
+    """M_P⁻¹ v = v + (T L̄)⁻¹ M̄ v (module docstring) for a state of ``levels`` equal-length
+    levels (a multistep scheme's): the correction is computed from the levels' mean, the
+    smooth part that the slow modes live in, and added to every level (the levels' differences,
+    which P' damps within a few steps, are left alone). ``solve_L(b)`` solves L̄ y = b (zero on
+    constrained unknowns), ``mass(v)`` is M̄ v."""
+    if levels < 1:
+        raise ValueError(f"levels = {levels!r} must be at least 1")
+
+    def apply(x, v):
+        v = np.asarray(v, dtype=float)
+        parts = v.reshape(levels, -1)
+        corr = solve_L(mass(parts.mean(axis=0))) / period
+        return (parts + corr[None, :]).ravel()
+
+    return apply
