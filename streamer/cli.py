@@ -200,6 +200,11 @@ def cmd_run(args) -> int:
                 if k in r]
         for k in keys:
             print(_fmt_result(k, r[k]))
+        if isinstance(r.get("shock_capturing"), dict):  # which crosswind equation was solved
+            dc = r["shock_capturing"]
+            print(f"  shock_capturing  limiter ramp r = {dc['solved_ramp']:g} (requested "
+                  f"{dc['requested_ramp']:g}{'' if dc['converged'] else ', NOT reached'}; "
+                  f"{dc['newton_iterations']} Newton iterations)")
         print(f"  unknowns         {json.dumps({k: int(v) for k, v in r['unknowns'].items()})}")
         print(f"  wall time        {r['wall_time_s']:.2f} s")
         if is_streamer_without_transport(scene):
