@@ -249,3 +249,42 @@ def test_no_silent_failure():
     assert exc.value.result.converged is False and "Newton iterations" in str(exc.value)
     r = _shoot(slab, tol=1e-12, max_products=2)
     assert r.converged is False and "products" in r.reason
+
+
+def test_the_averaged_generator_preconditioner_clusters_the_spectrum(monkeypatch):
+    """Time-invariant linear slab relaxing over ≈ 280 periods: I − P' reaches down to
+    1 − e^{−T/τ₁}, while (I − P') M_P⁻¹ has its eigenvalues in the disk |λ − 1| ≤ 0.3 (theory:
+    (1 − e^{−x})(1 + 1/x) ∈ [1, 1.3] for an exact period map; measured radius 0.25, condition
+    number 1462 → 5.7); the preconditioned shooting needs fewer products and reaches the same
+    state."""
+    import test_periodic as tp
+    from streamer.solvers.periodic import averaged_generator_preconditioner
+
+    monkeypatch.setattr(tp, "D", 1e-3)
+    monkeypatch.setattr(tp, "K_LIN", 1e-3)
+    slab = tp.Slab(20, 16)
+    n = slab.n
+    L = (-tp.D * slab.Lap + tp.K_LIN * slab.I).tocsc()
+    lu = spla.splu(L)
+    pre = averaged_generator_preconditioner(lu.solve, lambda v: v, slab.T, levels=2)
+    X = np.zeros(2 * n)
+    zero_bc = lambda t: 0.0  # noqa: E731  the homogeneous problem: P' itself
+    monkeypatch.setattr(slab, "boundary", zero_bc)
+    E = np.eye(2 * n)
+    Pp = np.column_stack([slab.period_two_level(E[:, i]) for i in range(2 * n)])
+    A = np.eye(2 * n) - Pp
+    AM = np.column_stack([A @ pre(X, E[:, i]) for i in range(2 * n)])
+    ev, evp = np.linalg.eigvals(A), np.linalg.eigvals(AM)
+    rate = tp.K_LIN + np.pi**2 * tp.D / (4 * tp.L**2)
+    assert np.min(np.abs(ev)) == pytest.approx(1 - np.exp(-rate * slab.T), rel=0.05)
+    # the mean (smooth) modes map into [1, 1.3]: a disk |λ − 1| ≤ 0.3; the two levels' coupling
+    # turns some into complex pairs, inside the same disk
+    assert np.max(np.abs(evp - 1)) <= 0.3, evp
+    monkeypatch.undo()
+    monkeypatch.setattr(tp, "D", 1e-3)
+    monkeypatch.setattr(tp, "K_LIN", 1e-3)
+    slab = tp.Slab(20, 16)
+    plain = tp._shoot(slab, tol=1e-10, raise_on_failure=True)
+    prec = tp._shoot(slab, tol=1e-10, preconditioner=pre, raise_on_failure=True)
+    assert prec.krylov_products < plain.krylov_products
+    assert np.linalg.norm(prec.x - plain.x) <= 1e-10 / (1 - np.exp(-rate * slab.T)) * np.linalg.norm(plain.x)
