@@ -181,3 +181,24 @@ def test_the_hopf_point_of_the_confined_cylinder_is_sahin_and_owens():
     assert abs(res["re_c"] / 69.4 - 1) < 0.01, res
     # the critical mode is the oscillating wake mode: St = f D / U_max ≈ 0.157 at this blockage
     assert 0.14 < res["strouhal_max"] < 0.17, res
+
+
+def test_the_coupled_eigenvalue_is_the_growth_of_a_kicked_fsi_run():
+    """The coupled ALE FSI problem (the standard streamer at u0 = 0.4 m/s on a coarse 80 µm mesh,
+    linearised about its static equilibrium): its one unstable mode (f ≈ 194 Hz) is what a BDF2
+    run of the nonlinear FSI problem from a kick of 1e-6 u0 grows at, once seen through the scheme
+    (:func:`discrete_eigenvalue`): growth within 1 % of γ, frequency within 1e-5. So the raw
+    difference between the run's growth and γ is the scheme's own damping (BDF2 at 50 steps per
+    period: −0.75 1/s of γ ≈ 11 1/s, i.e. −7 %; the frequency −0.5 %) and nothing else."""
+    from verification.stability_study import kick_run, streamer_case
+
+    model, x = streamer_case("fsi", 8e-5, 0.4)
+    pr = model.problem
+    L, M = st.fsi_operators(pr, x)
+    ep = st.leading_eigenpairs(L, M, shift=1j * 2 * np.pi * 195.0, k=4)
+    sigma = ep.values[ep.leading()]
+    assert sigma.real > 0 and 150 < sigma.imag / (2 * np.pi) < 250, sigma
+    run = kick_run(pr, x, sigma, steps_per_period=50, periods=12)
+    fit, pred = run["fitted"], st.discrete_eigenvalue(sigma, run["dt"])
+    assert abs(fit.real - pred.real) < 0.01 * sigma.real, (fit, pred, sigma)
+    assert abs(fit.imag / pred.imag - 1) < 1e-5, (fit, pred)
