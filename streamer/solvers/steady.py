@@ -21,19 +21,22 @@ kinetics. It is solved in two stages:
    ``PLAIN_DC_MAXIT`` iterations), and if that stalls, again from the guess, Newton globalised
    by Deuflhard's affine-invariant damping (NLEQ-ERR, :func:`damped_newton`).
 
-Why the damping strategy matters: the term's limiter switches ν on over a ramp of width
-δ = D + r ν_max (r = ``dc_ramp``, 0 by default), i.e. over ~1/60 – 1/1000 of ν's range on the
-channel meshes, so the Jacobian changes by O(1) over a short distance and a full Newton step
-often leaves its region of validity. Plain Newton with backtracking on ‖F‖∞ then stalls
-(steps of 10⁻³ accepted for dozens of iterations, ‖F‖ stuck at 10⁻⁴ – 10⁻³ of its start: the
-static streamer with 10 µm on Γ, the P2 step inflow, both with the former regularisation
-κ = 10⁻³; the default κ = 3·10⁻³ is the main cure, see
-:mod:`streamer.physics.transport`). The monotonicity test of NLEQ-ERR on
-the *simplified Newton correction* ‖J(x_k)⁻¹F(x_k + λΔx_k)‖ instead of ‖F‖, with its predicted
-damping factors, is invariant under scaling of the equations (hence of the scene's units)
-and reaches the requested equation there in 10 – 60 iterations. (It is not the first
-choice: where plain Newton converges it is as fast or faster, and on one coarse channel mesh
-the damped iteration took 73 iterations where plain Newton took 11.)
+Why Newton can stall here: the term is nearly non-smooth. ν ∝ |R_h|/|∇c_h| is regularised only
+where |∇c_h| falls to κ c_ref/h⊥ (κ = ``dc_eps``), and the limiter switches ν on over a ramp
+of width δ = D + r ν_max (r = ``dc_ramp``, 0 by default), ~1/60 – 1/1000 of ν's range on the
+channel meshes; the Jacobian then changes by O(1) over a short distance and a full step often
+leaves its region of validity. Plain Newton with backtracking on ‖F‖∞ stalls (steps of 10⁻³
+accepted for dozens of iterations, ‖F‖ stuck at 10⁻⁴ – 10⁻³ of its start: the static streamer
+with 10 µm on Γ, the P2 step inflow, both with the former κ = 10⁻³). Measured on the coarse
+static streamer: a wider ramp (r = 1/16, 1/4) did *not* make Newton converge, a larger κ did
+(10⁻² and 10⁻¹: 4 – 10 iterations) — the default κ = 3·10⁻³ is the main cure, see
+:mod:`streamer.physics.transport`. The damped Newton is the second line: its monotonicity test
+on the *simplified Newton correction* ‖J(x_k)⁻¹F(x_k + λΔx_k)‖ instead of ‖F‖, with predicted
+damping factors, is invariant under scaling of the equations (hence of the scene's units) and
+reached the requested equation on those κ = 10⁻³ cases in 10 – 60 iterations. It is not the
+first choice: where plain Newton converges it is as fast or faster, and on hard cases its path
+(forced λ_min steps) is sensitive to round-off — at κ = 10⁻³ one coarse mesh took 73
+iterations, and the same mesh scaled by 0.1 did not converge in 100.
 
 If stage 2 still fails, a continuation in the limiter's ramp width is used: the ramp
 δ = D + r ν_max with r = 1/16, 1/64, … and finally the requested value (from r = 1, 1/4, …
