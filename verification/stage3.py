@@ -91,6 +91,15 @@ def solve_level(f: float, orders=(1, 2), u0: float | None = None, extra: list[st
         res["transport_s"] = time.perf_counter() - t0
         res["unknowns"] = int(m.transport.ndofs)
         res["shock_capturing"] = dc
+        # which crosswind equation was solved (requested / solved limiter ramp): a level whose
+        # Newton stopped at a smoother ramp says so in the study's rows, it is not mixed in silently
+        res["limiter"] = m.shock_capturing
+        if m.shock_capturing is not None and not m.shock_capturing["converged"]:
+            import logging
+
+            logging.getLogger(__name__).warning(
+                "stage 3, f = %g, P%d: the crosswind term's requested limiter ramp was not "
+                "reached (solved %g)", f, p, m.shock_capturing["solved_ramp"])
         if keep_profiles:
             res["profile"] = prof
         out["orders" if dc == sc.numerics.shock_capturing else "dc_variant"][p] = res
