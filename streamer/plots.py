@@ -75,6 +75,28 @@ def _zoom_window(sc):
     return x0, x1, g.head_center[1] - 1.5 * d, g.head_center[1] + 1.5 * d
 
 
+#: the mesh boundaries that make up the biofilm's surface Γ (head and tail)
+SURFACE_BOUNDARIES = ("head_surface", "tail_surface", "surface")
+
+
+def draw_outline(ax, mesh, points=None, scale: float = 1.0, **style) -> bool:
+    """Draw the biofilm's surface Γ (the facets of the mesh boundaries
+    :data:`SURFACE_BOUNDARIES`) on ``ax``; ``points``: the vertex coordinates to use (e.g. a
+    deformed mesh's; default ``mesh.p``), multiplied by ``scale`` (e.g. 1e3 for mm). Returns
+    False when the mesh names no such boundary (nothing drawn)."""
+    from matplotlib.collections import LineCollection
+
+    bnd = getattr(mesh, "boundaries", None) or {}
+    facets = [np.asarray(bnd[k]) for k in SURFACE_BOUNDARIES if k in bnd]
+    if not facets:
+        return False
+    p = (mesh.p if points is None else points)[:, :mesh.nvertices] * scale
+    ends = mesh.facets[:, np.concatenate(facets)]
+    segs = np.stack([p[:, ends[0]].T, p[:, ends[1]].T], axis=1)
+    ax.add_collection(LineCollection(segs, **({"colors": "w", "linewidths": 0.8} | style)))
+    return True
+
+
 def channel_figures(result, out: Path) -> list[Path]:
     """Concentration and velocity magnitude around the streamer, and Sh(s) along Γ."""
     sc, mesh = result.scene, result.mesh
@@ -93,6 +115,7 @@ def channel_figures(result, out: Path) -> list[Path]:
         tri = ax.tripcolor(mesh.p[0, :nv] * 1e3, mesh.p[1, :nv] * 1e3, mesh.t[:3].T, val,
                            shading="gouraud", cmap=cmap)
         fig.colorbar(tri, ax=ax, label=label)
+        draw_outline(ax, mesh, scale=1e3)
         ax.set_xlim(x0 * 1e3, x1 * 1e3)
         ax.set_ylim(y0 * 1e3, y1 * 1e3)
         ax.set_aspect("equal")

@@ -300,6 +300,7 @@ def field_figures(run: Path, out: Path) -> list[Path]:
     from streamer.model import build_model
     from streamer.observers import load_checkpoint
     from streamer.physics.ale_transport import probe_matrix
+    from streamer.plots import draw_outline
     from streamer.scene import scene_from_dict
 
     summ = json.loads((run / "summary.json").read_text())
@@ -320,15 +321,17 @@ def field_figures(run: Path, out: Path) -> list[Path]:
     fig, ax = plt.subplots(2, 1, figsize=(9, 5.5), sharex=True)
     for a, (c, d, title) in zip(ax, ((c_static, np.zeros_like(d_mov), "static"),
                                      (c_mov, d_mov, f"moving, t = {state.t:.4f} s"))):
-        X = tr.nodes0[:, :nv] + d[:, :nv]
+        X = (tr.nodes0[:, :nv] + d[:, :nv]) * 1e3  # mm
         tri = Triangulation(X[0], X[1], tr.mesh.t.T)
         im = a.tripcolor(tri, c[:nv] / c0, shading="gouraud", cmap="viridis", vmin=0, vmax=1)
-        a.set_xlim(g.head_center[0] - d0, g.head_center[0] + 8 * d0)
-        a.set_ylim(g.head_center[1] - 1.5 * d0, g.head_center[1] + 1.5 * d0)
+        draw_outline(a, tr.mesh, points=X, scale=1.0)  # the biofilm's surface, where it is now
+        a.set_xlim(1e3 * (g.head_center[0] - d0), 1e3 * (g.head_center[0] + 8 * d0))
+        a.set_ylim(1e3 * (g.head_center[1] - 1.5 * d0), 1e3 * (g.head_center[1] + 1.5 * d0))
         a.set_aspect("equal")
+        a.set_ylabel("y [mm]")
         a.set_title(title, fontsize=9)
     fig.colorbar(im, ax=ax, label="$c/c_0$", shrink=0.8)
-    ax[-1].set_xlabel("x [m]")
+    ax[-1].set_xlabel("x [mm]")
     fig.suptitle("Fig. 2: substrate around the streamer")
     _save(fig, out / "fig2.png", paths, dpi=130)
 
