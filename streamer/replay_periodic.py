@@ -65,7 +65,8 @@ from .solvers.newton import NewtonSolver
 from .solvers.periodic import averaged_generator_preconditioner, solve_periodic
 from .solvers.stepping import State, StepFailure
 
-__all__ = ["FINAL_PERIODS", "shoot", "observe_phase", "periodic_summary", "relaxation_time"]
+__all__ = ["FINAL_PERIODS", "shoot", "observe_phase", "periodic_summary", "relaxation_time",
+           "slowest_modes", "LinearisedPeriod"]
 
 #: periods marched from the periodic state before the end (two: a limit cycle is recognised in
 #: the series, whose last two periods must agree)
@@ -104,14 +105,16 @@ def shoot(model, state: State, **options) -> State:
     t_a = (K - n) * dt
     last: dict = {}
 
-    jvp_kind = str(sc.numerics.replay.get("periodic_jvp", "linearised"))
+    jvp_kind = str(sc.numerics.replay.get("periodic_jvp", "chord"))
     if jvp_kind in ("linearised", "chord") and not model.cache:
-        raise SceneError("numerics.replay.periodic_jvp = 'linearised' needs numerics.replay.cache "
+        raise SceneError(f"numerics.replay.periodic_jvp = {jvp_kind!r} needs numerics.replay.cache "
                          "= true (the linearised period runs on the phases' kept problems); "
                          "expected cache = true or periodic_jvp = 'finite-difference'")
     traj: list = []
+    calls = [0]
 
     def period(X):
+        calls[0] += 1
         c_prev, c_now = X[:nc], X[nc:]
         sub = State(t_a, tr.join(c_now, disp[0]), dt, K - n, (t_a - dt, tr.join(c_prev, disp[n - 1])))
         pr = None
@@ -139,14 +142,12 @@ def shoot(model, state: State, **options) -> State:
     if precondition and ops is None:
         raise SceneError("numerics.replay.periodic_precondition = true needs numerics.replay.cache = "
                          "true (the preconditioner averages the phases' kept problems)")
-    pre = ops.preconditioner(cyc.period) if precondition else None
-    if pre is not None:
-        inner_pre = pre
 
-        def pre(x, v):  # the trajectory the averaged operators are taken at: P's from x
-            if last.get("X") is None or not np.array_equal(last["X"], x):
-                period(x)
-            return inner_pre(x, v)
+    def ensure_trajectory(x):  # the trajectory from x (the averaged operators are taken on it)
+        if last.get("X") is None or not np.array_equal(last["X"], x):
+            period(x)
+
+    pre = ops.preconditioner(cyc.period, ensure_trajectory) if precondition else None
 
     def jvp(x, px, v):
         if last.get("X") is None or not np.array_equal(last["X"], x):
@@ -159,6 +160,8 @@ def shoot(model, state: State, **options) -> State:
                              "restart": 400} | options))
     rec = res.record()
     rec["preconditioner"] = "averaged generator" if pre is not None else None
+    # every period of the full transport run, the finite-difference products' included
+    rec["period_calls"] = calls[0]
     if ops is not None:
         rec["linearised"] = dict(ops.stats)
     rec.update(method="shooting", jvp=jvp_kind, tol=tol, fd_eps=math.sqrt(tr.tol), start_period=K // n,
@@ -241,7 +244,7 @@ class LinearisedPeriod:
             self.stats["factorizations"] += 1
         self.stats["factorization_s"] += time.perf_counter() - t0
 
-    def preconditioner(self, period: float):
+    def preconditioner(self, period: float, ensure_trajectory=None):
         """The averaged-generator preconditioner (:func:`~streamer.solvers.periodic.
         averaged_generator_preconditioner`): L̄ and M̄ the phases' steady Jacobians (at the
         trajectory) and time-derivative operators averaged over the period, L̄ factorised once
@@ -278,6 +281,8 @@ class LinearisedPeriod:
         def apply(x, v):
             if state.get("at") is None or not np.array_equal(state["at"], x):
                 t0 = time.perf_counter()
+                if ensure_trajectory is not None:
+                    ensure_trajectory(x)
                 build(x)
                 self.stats["preconditioner_s"] = self.stats.get("preconditioner_s", 0.0) + time.perf_counter() - t0
             return inner(x, v)
@@ -365,3 +370,52 @@ def periodic_summary(model, series: list[dict]) -> dict:
                                                 / abs(np.mean(y[-n:])))
             rec[f"{key}_periodicity"] = float(np.max(np.abs(y[-n:] - y[-2 * n:-n])) / abs(np.mean(y[-n:])))
     return rec
+
+
+def slowest_modes(model, state: State, k: int = 4, tol: float = 1e-6) -> list[dict]:
+    """The k slowest relaxation modes of the replayed transport about its periodic state: the
+    eigenvalues μ of largest modulus of the linearised period map P' (ARPACK on the
+    ``"linearised"`` product, exact Jacobians along the periodic trajectory), each with its
+    relaxation time τ = −T / ln|μ|, the fraction of the mode (‖·‖² of its new level) in the
+    biofilm and its centroid on the reference mesh [m]. ``state``: the replay's state at phase 0
+    of the periodic state (what :func:`shoot` returns). What sets the march's relaxation
+    (the paper's "≈ 1 s") is μ₁."""
+    import scipy.sparse.linalg as spla
+
+    cyc, tr, n = model.cycle, model.transport, model.cycle.phases
+    dt, scheme = cyc.dt, model.scene.numerics.transport_time_scheme
+    sub = state.aux["transport"]
+    nc = tr.ndofs
+    X = np.concatenate([tr.split(sub.previous[1])[0], tr.split(sub.x)[0]])
+    traj = [X[:nc], X[nc:]]
+    s = State(0.0, tr.join(X[nc:], model.displacement_of(cyc.states[0])), dt, 5,
+              (-dt, tr.join(X[:nc], model.displacement_of(cyc.states[-1]))))
+    for i in range(1, n + 1):
+        j = i % n
+        x = cyc.states[j]
+        s, _, _ = tr.step(s, dt, model.displacement_of(x), model.velocity_of(x), scheme,
+                          cache_key=j, newton=model._newtons.get(j))
+        traj.append(tr.split(s.x)[0])
+    lin = LinearisedPeriod(tr, n, dt, scheme, traj)
+    count = [0]
+
+    def mv(v):
+        count[0] += 1
+        return lin(X, np.ravel(v))
+
+    t0 = time.perf_counter()
+    vals, vecs = spla.eigs(spla.LinearOperator((2 * nc, 2 * nc), matvec=mv, dtype=float), k=k,
+                           which="LM", tol=tol)
+    wall = time.perf_counter() - t0
+    bio = np.unique(tr.reference.basis.element_dofs[:, model.biofilm])
+    X0 = tr.reference.basis.doflocs
+    out = []
+    for i in np.argsort(-np.abs(vals)):
+        v = np.abs(vecs[nc:, i]) ** 2
+        w = v / v.sum()
+        out.append({"mu_real": float(vals[i].real), "mu_imag": float(vals[i].imag),
+                    "tau_s": float(-cyc.period / np.log(abs(vals[i]))),
+                    "biofilm_fraction": float(w[bio].sum()),
+                    "centroid_m": [float(np.sum(w * X0[0])), float(np.sum(w * X0[1]))],
+                    "products": count[0], "wall_s": wall})
+    return out

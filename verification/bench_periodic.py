@@ -44,6 +44,29 @@ def _replay(src: Path, folder: Path, sets: list[str], end: float, method: str, f
     return json.loads((folder / "summary.json").read_text())
 
 
+def transient_fit(series_csv: Path, n: int, T: float, limits: dict) -> dict:
+    """Fig. 3's transient: the marched run's period means Sh̄_k (n rows each, from t = 0+)
+    against the shot periodic value Sh̄_∞, fitted to |Sh̄_k − Sh̄_∞| ∝ e^{−t_k/τ} over the
+    periods where the distance is above 1e-6 relative, over all of them and over the later half."""
+    import csv
+
+    rows = list(csv.DictReader(open(series_csv)))[1:]
+    out = {}
+    for key, lim in limits.items():
+        y = np.array([float(r[key]) for r in rows])
+        m = y[: (y.size // n) * n].reshape(-1, n).mean(axis=1)
+        t = T * (np.arange(m.size) + 0.5)
+        d = np.abs(m - lim) / abs(lim)
+        keep = d > 1e-6
+        rec = {"period_mean_distance": [float(v) for v in d], "tau_s": {}}
+        for name, sel in (("all", keep), ("later_half", keep & (t >= t[keep].mean() if keep.any() else False))):
+            if sel.sum() >= 4:
+                slope = np.polyfit(t[sel], np.log(d[sel]), 1)[0]
+                rec["tau_s"][name] = float(-1 / slope) if slope < 0 else float("inf")
+        out[key] = rec
+    return out
+
+
 def run(out: Path, preset: str, end: float, fresh: bool = False) -> dict:
     from verification.stage4b import PRESETS, _sets, streamer_case
     from streamer.sweep import case_folder, run_case
@@ -86,8 +109,34 @@ def run(out: Path, preset: str, end: float, fresh: bool = False) -> dict:
     sm, ss = (surf[m]["Sh"][-n:].astype(float) for m in ("march", "shooting"))
     out_rec["local_Sh_relative_l2"] = float(np.linalg.norm(sm - ss) / np.linalg.norm(ss))
     out_rec["speedup_wall"] = out_rec["march"]["wall_s"] / out_rec["shooting"]["wall_s"]
+    out_rec["transient"] = transient_fit(out / "march" / "series.csv", n, T,
+                                         {k: v["shooting"] for k, v in out_rec["sherwood"].items()})
     (out / "bench_periodic.json").write_text(json.dumps(out_rec, indent=2))
     return out_rec
+
+
+def modes(out: Path, preset: str, end: float, k: int = 4) -> list[dict]:
+    """The slowest relaxation modes about the shot periodic state (in-process: the shooting
+    again, then ARPACK on the linearised period; :func:`streamer.replay_periodic.slowest_modes`)."""
+    from verification.stage4b import streamer_case
+    from streamer import replay_periodic
+    from streamer.replay import build_replay_model
+    from streamer.scene import load_scene
+    from streamer.sweep import case_folder
+
+    case = streamer_case(preset)
+    src = case_folder(out / "cases", case) / "fsi"
+    sets = list(case.sets) + list(case.replay_sets) + [
+        "physics.transport='replay'", f"numerics.replay.source={json.dumps(str(src))}",
+        f"numerics.time.end={end!r}", "numerics.replay.periodic='shooting'"]
+    model = build_replay_model(load_scene("standard", sets))
+    state = replay_periodic.shoot(model, model.initial_state())
+    found = replay_periodic.slowest_modes(model, state, k=k)
+    path = out / "bench_periodic.json"
+    rec = json.loads(path.read_text()) if path.exists() else {}
+    rec["slowest_modes"] = found
+    path.write_text(json.dumps(rec, indent=2))
+    return found
 
 
 def main(argv=None) -> int:
@@ -96,8 +145,14 @@ def main(argv=None) -> int:
     ap.add_argument("--preset", default="quick")
     ap.add_argument("--end", type=float, default=1.0, help="replay end time [s] (both methods)")
     ap.add_argument("--fresh", action="store_true", help="rerun the replays")
+    ap.add_argument("--modes", type=int, default=0,
+                    help="also compute this many slowest relaxation modes (after the benchmark)")
     a = ap.parse_args(argv)
     a.out.mkdir(parents=True, exist_ok=True)
+    if a.modes:
+        run(a.out, a.preset, a.end)
+        print(json.dumps(modes(a.out, a.preset, a.end, a.modes), indent=2))
+        return 0
     rec = run(a.out, a.preset, a.end, a.fresh)
     print(json.dumps({k: rec[k] for k in ("march", "shooting", "sherwood", "local_Sh_relative_l2",
                                           "speedup_wall")}, indent=2, default=str))
