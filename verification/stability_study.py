@@ -38,7 +38,9 @@ from streamer import stability as st
 
 DEFAULT_OUT = Path("lessons/verification/generated/stability")
 #: Sahin & Owens (2004), Phys. Fluids 16, 1305: first (Hopf) critical Reynolds number U_max D/ν of
-#: the confined cylinder at blockage 0.2 (their linear stability analysis)
+#: the confined cylinder at blockage 0.2 (their linear stability analysis). The value as recalled
+#: from the paper: the stored copy the project's search could reach shows its abstract only, so
+#: it is to be checked against the paper's table
 SAHIN_OWENS_RE_C = 69.4
 #: the measured frequencies and onset this study is compared with (lessons/reproduction.md; paper)
 HEAD_ALONE_HZ, TAIL_FLUTTER_HZ, PAPER_ONSET_S = 225.5, 195.0, 0.08
@@ -281,6 +283,15 @@ def run(quick: bool, h: float) -> dict:
         lead = rows[0]
         print(f"{case}: leading f = {lead['frequency']:.1f} Hz, γ = {lead['growth_rate']:.1f} 1/s", flush=True)
     res["streamer"] = cases
+    # the coupled eigenvalue against a BDF2 run of the nonlinear FSI problem from a small kick
+    model, x = streamer_case("fsi", h, 0.4)
+    lead = cases["fsi"]["modes"][0]
+    sigma = complex(lead["growth_rate"], 2 * np.pi * lead["frequency"])
+    kr = kick_run(model.problem, x, sigma, steps_per_period=50, periods=12)
+    pred = st.discrete_eigenvalue(sigma, kr["dt"])
+    res["fsi_kick"] = {"u0": 0.4, "sigma": [sigma.real, sigma.imag], "fitted": [kr["fitted"].real, kr["fitted"].imag],
+                       "bdf2_predicted": [pred.real, pred.imag], "dt": kr["dt"]}
+    print(f"coupled kick run: σ = {sigma:.4f}, fitted {kr['fitted']:.4f}, BDF2-predicted {pred:.4f}", flush=True)
     # the unstable coupled mode followed to a slower flow (u0 → 0.05 m/s: the tail's wet modes)
     # and to a stiffer tail (E → 10 E: a tail mode's frequency grows as √E, a wake mode's tends
     # to one of the rigid streamer's)
@@ -318,7 +329,15 @@ def markdown(res: dict, command: str) -> str:
           f"σ = {s.real:.5f} + {s.imag:.5f} i; the run's fit {fi.real:.5f} + {fi.imag:.5f} i "
           f"(growth {100 * (fi.real / s.real - 1):+.2f} %, frequency {100 * (fi.imag / s.imag - 1):+.3f} %); "
           f"σ through the BDF2 map: {pb.real:.5f} + {pb.imag:.5f} i.", "",
-          f"**The streamer at u0 = 0.4 m/s** (quick FSI mesh, {res['h']:g} m on the surface; measured: head alone "
+          ]
+    if "fsi_kick" in res:
+        k = res["fsi_kick"]
+        s, fi, pb = complex(*k["sigma"]), complex(*k["fitted"]), complex(*k["bdf2_predicted"])
+        L += [f"**The coupled eigenvalue against a kicked FSI run** (the streamer at u0 = 0.4 m/s, BDF2, "
+              f"Δt = {k['dt']:.4g} s, a kick of 1e-6 u0): σ = {s.real:.3f} + {s.imag:.3f} i; the run's fit {fi.real:.3f} + "
+              f"{fi.imag:.3f} i (growth {100 * (fi.real / s.real - 1):+.2f} %, frequency {100 * (fi.imag / s.imag - 1):+.3f} %); "
+              f"σ through the BDF2 map: {pb.real:.3f} + {pb.imag:.3f} i (the scheme's damping).", ""]
+    L += [f"**The streamer at u0 = 0.4 m/s** (quick FSI mesh, {res['h']:g} m on the surface; measured: head alone "
           f"{HEAD_ALONE_HZ} Hz, elastic tail {TAIL_FLUTTER_HZ} Hz, paper's onset ≈ {PAPER_ONSET_S} s)", "",
           "| case | unknowns | f [Hz] | γ [1/s] | 1/γ [ms] | solid share of kinetic energy | rel. residual |",
           "|---|---|---|---|---|---|---|"]
