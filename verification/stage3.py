@@ -492,7 +492,7 @@ def rerender(out: Path) -> str:
     quick = data.get("quick", sorted({r["f"] for r in rows}, reverse=True) == list(QUICK_LEVELS))
     text = report(out, study, sweep, quick=quick, work_precision=(out / "work_precision_stage3.json").exists())
     old = (out / "report.md").read_text() if (out / "report.md").exists() else ""
-    timing = re.search(r"\n\n_Stage 3 study: [0-9.]+ s wall time\._\n$", old)
+    timing = re.search(r"\n\n_Stage 3 study: [0-9.]+ s wall time( in this run)?\._\n$", old)
     text = shift_headings(text, 1) + (timing.group(0) if timing else "")
     (out / "report.md").write_text(text)
     return text
