@@ -65,7 +65,7 @@ from .solvers.newton import NewtonSolver
 from .solvers.periodic import averaged_generator_preconditioner, solve_periodic
 from .solvers.stepping import State, StepFailure
 
-__all__ = ["FINAL_PERIODS", "shoot", "observe_phase", "periodic_summary", "relaxation_time",
+__all__ = ["FINAL_PERIODS", "period_map", "shoot", "observe_phase", "periodic_summary", "relaxation_time",
            "slowest_modes", "LinearisedPeriod"]
 
 #: periods marched from the periodic state before the end (two: a limit cycle is recognised in
@@ -75,6 +75,43 @@ FINAL_PERIODS = 2
 
 def _method(model) -> str:
     return model.scene.numerics.replay.get("periodic", "march")
+
+
+def period_map(model, start_step: int, state: State | None = None):
+    """P: one period of the replay from phase 0 at step ``start_step``, on the two BDF2 levels
+    X = (c_{−1}, c_0) (module docstring). Returns (P, traj, last, calls): ``traj`` the last
+    evaluation's trajectory [c_{−1}, c_0, …, c_n], ``last`` its input X, end state and problem,
+    ``calls`` the evaluations so far ([count]). ``state``: kept in a failure's report."""
+    cyc, tr, n = model.cycle, model.transport, model.cycle.phases
+    dt, scheme, nc = cyc.dt, model.scene.numerics.transport_time_scheme, tr.ndofs
+    disp = [model.displacement_of(cyc.states[j]) for j in range(n)]
+    vel = [model.velocity_of(cyc.states[j]) for j in range(n)]
+    t_a = start_step * dt
+    last: dict = {}
+    traj: list = []
+    calls = [0]
+
+    def period(X):
+        calls[0] += 1
+        c_prev, c_now = X[:nc], X[nc:]
+        sub = State(t_a, tr.join(c_now, disp[0]), dt, start_step, (t_a - dt, tr.join(c_prev, disp[n - 1])))
+        pr = None
+        traj[:] = [c_prev, c_now]
+        for i in range(1, n + 1):
+            j = i % n
+            key = j if model.cache else None
+            newton = (model._newtons.setdefault(j, NewtonSolver(tr.solver, tol=tr.tol, maxit=20))
+                      if model.cache else None)
+            try:
+                sub, pr, _ = tr.step(sub, dt, disp[j], vel[j], scheme, cache_key=key, newton=newton)
+            except RuntimeError as exc:
+                raise StepFailure(f"shooting for the periodic state: {exc}", state,
+                                  {"t": sub.t + dt, "transport": str(exc)})
+            traj.append(tr.split(sub.x)[0])
+        last.update(X=X, sub=sub, pr=pr)
+        return np.concatenate([tr.split(sub.previous[1])[0], tr.split(sub.x)[0]])
+
+    return period, traj, last, calls
 
 
 def shoot(model, state: State, **options) -> State:
@@ -99,39 +136,12 @@ def shoot(model, state: State, **options) -> State:
                          f"it marches the last {FINAL_PERIODS} from the periodic state")
     scheme = sc.numerics.transport_time_scheme
     tol = float(sc.numerics.replay.get("periodic_tol", 1e-8))
-    nc = tr.ndofs
-    disp = [model.displacement_of(cyc.states[j]) for j in range(n)]
-    vel = [model.velocity_of(cyc.states[j]) for j in range(n)]
-    t_a = (K - n) * dt
-    last: dict = {}
-
     jvp_kind = str(sc.numerics.replay.get("periodic_jvp", "chord"))
     if jvp_kind in ("linearised", "chord") and not model.cache:
         raise SceneError(f"numerics.replay.periodic_jvp = {jvp_kind!r} needs numerics.replay.cache "
                          "= true (the linearised period runs on the phases' kept problems); "
                          "expected cache = true or periodic_jvp = 'finite-difference'")
-    traj: list = []
-    calls = [0]
-
-    def period(X):
-        calls[0] += 1
-        c_prev, c_now = X[:nc], X[nc:]
-        sub = State(t_a, tr.join(c_now, disp[0]), dt, K - n, (t_a - dt, tr.join(c_prev, disp[n - 1])))
-        pr = None
-        traj[:] = [c_prev, c_now]
-        for i in range(1, n + 1):
-            j = i % n
-            key = j if model.cache else None
-            newton = (model._newtons.setdefault(j, NewtonSolver(tr.solver, tol=tr.tol, maxit=20))
-                      if model.cache else None)
-            try:
-                sub, pr, _ = tr.step(sub, dt, disp[j], vel[j], scheme, cache_key=key, newton=newton)
-            except RuntimeError as exc:
-                raise StepFailure(f"shooting for the periodic state: {exc}", state,
-                                  {"t": sub.t + dt, "transport": str(exc)})
-            traj.append(tr.split(sub.x)[0])
-        last.update(X=X, sub=sub, pr=pr)
-        return np.concatenate([tr.split(sub.previous[1])[0], tr.split(sub.x)[0]])
+    period, traj, last, calls = period_map(model, K - n, state)
 
     c_static = tr.split(state.aux["transport"].x)[0]
     t0 = time.perf_counter()

@@ -124,3 +124,34 @@ def test_shooting_refuses_too_short_a_run(runs, tmp_path, capsys):
                 + _args(FSI + TRANSPORT))
     assert code != 0
     assert "periodic = 'shooting' needs numerics.time.end" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("form", ["convective", "conservative"])
+def test_the_linearised_period_is_the_derivative_of_the_period_map(runs, form):
+    """LinearisedPeriod (exact Jacobians along the trajectory) against the finite difference of
+    the replay's own period map, in both ALE forms: their difference is the one-sided
+    difference's truncation error, first order in h (measured: 5e-6, 5e-7 relative at
+    h = 1e-3, 1e-4 relative, in both forms; the steps' tolerance, 1e-8, is below it)."""
+    from streamer.replay import build_replay_model
+    from streamer.replay_periodic import LinearisedPeriod, period_map
+    from streamer.scene import load_scene
+
+    sets = FSI + TRANSPORT + [f"numerics.replay.source={runs['march'].parent / 'fsi'}",
+                              "numerics.time.end=0.26", f"numerics.transport.ale_form={form}"]
+    model = build_replay_model(load_scene("standard", sets))
+    state = model.initial_state()
+    tr, n = model.transport, model.cycle.phases
+    P, traj, last, _ = period_map(model, 0, state)
+    c = tr.split(state.aux["transport"].x)[0]
+    X = P(np.concatenate([c, c]))  # a point one period into the transient
+    PX = P(X)
+    lin = LinearisedPeriod(tr, n, model.cycle.dt, "bdf2", traj)
+    v = np.random.default_rng(0).standard_normal(X.size) * np.abs(X).max()
+    Jv = lin(X, v)
+    diffs = []
+    for eps in (1e-3, 1e-4):
+        h = eps * np.linalg.norm(X) / np.linalg.norm(v)
+        fd = (P(X + h * v) - PX) / h
+        diffs.append(np.linalg.norm(Jv - fd) / np.linalg.norm(fd))
+    order = np.log10(diffs[0] / diffs[1])
+    assert abs(order - 1) <= 0.15 and diffs[1] <= 1e-5, (diffs, order)
