@@ -202,3 +202,21 @@ def test_the_coupled_eigenvalue_is_the_growth_of_a_kicked_fsi_run():
     fit, pred = run["fitted"], st.discrete_eigenvalue(sigma, run["dt"])
     assert abs(fit.real - pred.real) < 0.01 * sigma.real, (fit, pred, sigma)
     assert abs(fit.imag / pred.imag - 1) < 1e-5, (fit, pred)
+
+
+def test_the_stage3_navier_stokes_operators_give_the_fsi_rigid_spectrum(th_coarse):
+    """Two implementations of the linearised fixed-mesh flow — the stage-3 steady solver's exact
+    Newton Jacobian with its ρ ∫ u·v, and the FSI residual's rigid limit with the mass of its time
+    terms — have the same leading eigenvalues about the same steady flow (CFD1, Re 20)."""
+    from streamer.physics.flow import solve_steady_ns
+    from streamer.physics.fsi import FluidModel, FSIProblem, InletProfile
+    from verification.stability_study import steady_state
+
+    pr = FSIProblem(th_coarse, FluidModel(1000.0, 1.0), None, InletProfile("parabolic", 0.2))
+    x = steady_state(pr)
+    fs = solve_steady_ns(th_coarse, 1000.0, 1.0, inlet=("parabolic", 0.2), walls="no-slip",
+                         reynolds_continuation=False, tol=1e-12, viscous_form="symmetric", intorder=4)
+    a = st.leading_eigenpairs(*st.fsi_operators(pr, x), shift=0.0, k=6)
+    b = st.leading_eigenpairs(*st.navier_stokes_operators(fs.problem, fs.x), shift=0.0, k=6)
+    assert np.all(a.growth_rates < 0)  # CFD1 is steady
+    assert np.allclose(np.sort_complex(a.values), np.sort_complex(b.values), rtol=1e-7, atol=0), (a.values, b.values)
