@@ -12,23 +12,31 @@ relaxes to a state that repeats every period (the paper's "≈ 1 s", ≈ 200 tip
 * P(X) is one period of the replay itself: the n phases stepped with BDF2 on the phases' kept
   problems and factorisations (the same cache keys and per-phase Newton solvers as the marched
   replay, so the map is the marched scheme's, step for step);
-* each Krylov product P'(X) V (``numerics.replay.periodic_jvp``) is one period of the
-  *linearised* transport or the finite difference of P (``"finite-difference"``: one period of
-  the full transport, h = √(transport tol) relative, the balance of the difference's truncation
-  error against the steps' solver tolerance). A step is linear in its history and nonlinear only
-  through the uptake (shock capturing, whose lagged viscosity is nonlinear in the previous
-  level, is refused), so its linearisation along the trajectory c*_i from X is
+* each Krylov product P'(X) V (``numerics.replay.periodic_jvp``) is the finite difference of P
+  (``"finite-difference"``, the default: one period of the full transport,
+  h = √(transport tol) relative, the balance of the difference's truncation error against the
+  steps' solver tolerance) or one period of the *linearised* transport. A step is linear in its
+  history and nonlinear only through the uptake (shock capturing, whose lagged viscosity is
+  nonlinear in the previous level, is refused), so its linearisation along the trajectory c*_i
+  from X is
 
       J_i δc_i = −H_i(δc_{i−1}, δc_{i−2}),   J_i = ∂r_i/∂c at c*_i,
 
   H_i the step's history part (convective form: M_i (a1 δc_{i−1} + a2 δc_{i−2}), M_i the mass
   with its SUPG part; conservative form: a1 M^g_{i−1} δc_{i−1} + a2 M^g_{i−2} δc_{i−2} plus the
   SUPG mass's share, M^g_k the Galerkin mass on phase k's configuration), zero on the Dirichlet
-  nodes. ``"chord"`` (the default) solves with the factorisation each phase's Newton solver
-  keeps — J_i at an earlier iterate, the chord the steps themselves use: a product is n sparse
-  products and back-substitutions, and the inexact J_i only slows Newton, whose residual is the
-  true P's; ``"linearised"`` assembles and factorises the exact J_i at c*_i once per Newton
-  iterate (n more factorisations per iteration, kept beside the phases' own);
+  nodes (tested against the finite difference of P: first order in h, both forms).
+  ``"linearised"`` assembles and factorises the exact J_i at c*_i once per Newton iterate (n
+  more factorisations per iteration, kept beside the phases' own: the memory of the phases'
+  factorisations doubles); ``"chord"`` solves with the factorisation each phase's Newton solver
+  keeps (J_i at an earlier iterate): a product is n sparse products and back-substitutions
+  and needs no factorisation, but the stale J_i slow Newton. Measured (coarse test case,
+  22 phases, 6921 unknowns, preconditioned): convective form — all three 3 Newton iterations,
+  22–24 products; conservative form — finite difference and linearised 4 iterations / 30
+  products, chord 14 / 70 (linear convergence, factor 0.5). Quick preset (26 phases, 29 079
+  unknowns, convective): all three 3 iterations / 18 products, 18–24 s under shared load. The
+  finite difference is the default: as fast, exact to O(h) whatever the step's form, and no
+  memory beyond the march's;
 * GMRES is preconditioned (``numerics.replay.periodic_precondition``) with the period-averaged
   generator I + (T L̄)⁻¹ M̄ (:func:`~streamer.solvers.periodic.averaged_generator_preconditioner`;
   L̄, M̄ the phases' steady Jacobians and time-derivative operators averaged over the period,
@@ -136,7 +144,7 @@ def shoot(model, state: State, **options) -> State:
                          f"it marches the last {FINAL_PERIODS} from the periodic state")
     scheme = sc.numerics.transport_time_scheme
     tol = float(sc.numerics.replay.get("periodic_tol", 1e-8))
-    jvp_kind = str(sc.numerics.replay.get("periodic_jvp", "chord"))
+    jvp_kind = str(sc.numerics.replay.get("periodic_jvp", "finite-difference"))
     if jvp_kind in ("linearised", "chord") and not model.cache:
         raise SceneError(f"numerics.replay.periodic_jvp = {jvp_kind!r} needs numerics.replay.cache "
                          "= true (the linearised period runs on the phases' kept problems); "

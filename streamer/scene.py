@@ -222,12 +222,15 @@ SCHEMA: dict[str, Any] = {
                             "the last two periods before the end marched from it)"),
             "periodic_tol": _pos(1e-8, "", "periodic = 'shooting': the periodicity residual "
                                  "|c(t0 + T) - c(t0)| / |c(t0)| to reach (both BDF2 levels)"),
-            "periodic_jvp": Key("str", "chord", choices=("chord", "linearised", "finite-difference"),
-                                doc="periodic = 'shooting': each Krylov product is one period of "
-                                "the linearised transport, on the factorisations the phases' "
-                                "Newton solvers keep ('chord') or on exact Jacobians factorised "
-                                "at the trajectory ('linearised'), or the finite difference of "
-                                "the full transport's period ('finite-difference')"),
+            "periodic_jvp": Key("str", "finite-difference",
+                                choices=("finite-difference", "linearised", "chord"),
+                                doc="periodic = 'shooting': each Krylov product is the finite "
+                                "difference of the full transport's period (one period, no extra "
+                                "memory), one period of the linearised transport on exact "
+                                "Jacobians factorised at the trajectory ('linearised': one more "
+                                "factorisation per phase), or on the factorisations the phases' "
+                                "Newton solvers keep ('chord': cheapest, but Newton slows to "
+                                "linear convergence where they are stale)"),
             "periodic_precondition": Key("bool", True, doc="periodic = 'shooting': precondition "
                                          "GMRES with the period-averaged generator, "
                                          "I + (T L)^-1 M (clusters the slow modes)"),
