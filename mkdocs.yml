@@ -83,6 +83,7 @@ nav:
           - "One second on the quick meshes": verification/stage4b/one_second.md
           - "The full preset": verification/stage4b/full_preset.md
           - "The tail's readings": verification/stage4b/tail_readings.md
+          - "Why the tail flaps: linear stability": verification/stability.md
           - "The recorded motion, prescribed": verification/stage4b/prescribed_motion.md
           - "The motion faster and reshaped": verification/stage4b/prescribed_shape.md
           - "Time-step refinement": verification/stage4b/time_step.md
