@@ -111,7 +111,12 @@ def run(out: Path, preset: str, end: float, fresh: bool = False) -> dict:
     out_rec["speedup_wall"] = out_rec["march"]["wall_s"] / out_rec["shooting"]["wall_s"]
     out_rec["transient"] = transient_fit(out / "march" / "series.csv", n, T,
                                          {k: v["shooting"] for k, v in out_rec["sherwood"].items()})
-    (out / "bench_periodic.json").write_text(json.dumps(out_rec, indent=2))
+    path = out / "bench_periodic.json"
+    if path.exists():  # the modes of an earlier --modes run are kept
+        old = json.loads(path.read_text())
+        if "slowest_modes" in old:
+            out_rec["slowest_modes"] = old["slowest_modes"]
+    path.write_text(json.dumps(out_rec, indent=2))
     return out_rec
 
 
