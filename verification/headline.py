@@ -17,7 +17,8 @@ source (under ``lessons/verification/generated``)   made by
 ``bench/bench_streamer_full_fast.json`` the same benchmark (its wall time)
 ``stage4b_fig7_medium/fig7.json``       ``python -m verification.stage4b_fig7 --preset medium``
 ``stage4b/numbers.json``                ``streamer reproduce --preset quick`` (stage 4b)
-``th_wp/fsi3_wp.json``                  ``python -m verification.th_work_precision --case fsi3``
+``th_wp/fsi3_wp.json``                  ``python -m verification.th_work_precision RUN …``
+``bench/bench_periodic_quick.json``     ``python -m verification.bench_periodic --out DIR``
 ======================================  =================================================
 
 Usage::
@@ -96,7 +97,9 @@ def groups() -> list[Group]:
     static = Group(
         "The static streamer", f"stage 3, P2 elements on {PAPER_MESH}; the band combines the "
         "mesh study (Roache's conservative band: the levels are not asymptotic) and the "
-        "stabilisation", "`streamer verify 3 --work-precision`; the exponent: "
+        "stabilisation; the exponent is the geometry study's, run with the crosswind term's "
+        "κ = 1e-3 before af35071 set it to 3e-3 (not rerun; the geometry page says what the change "
+        "moved)", "`streamer verify 3 --work-precision`; the exponent: "
         "`python -m verification.geometry_study`",
         [("Sh̄₀ at u0 = 0.4 m/s", _band(st3["P2:Sh_mean"]), f"{paper.SH0_STANDARD:g}"),
          ("Sh̄ of the tail", _band(st3["P2:Sh_tail"]),
@@ -153,6 +156,23 @@ def groups() -> list[Group]:
         [("Sh̄₀; the largest Sh̄", f"{quick['Sh_mean_0']:.2f}; "
           f"{_pct(quick['Sh_mean']['enhancement_of_max'])}", f"{paper.SH0_STANDARD:g}; {paper_gain}")])
 
+    per = _load("bench/bench_periodic_quick.json")
+    m, sh = per["march"], per["shooting"]
+    periodic = Group(
+        "The periodic substrate state: shooting against marching",
+        f"{per['preset']} preset's meshes ({per['transport_unknowns']['concentration']} transport "
+        f"unknowns), the replay to {per['end_s']:g} s; `numerics.replay.periodic = \"shooting\"`",
+        "`python -m verification.bench_periodic --out DIR` (wall times on a shared 2-core machine)",
+        [("wall time of the replay", f"shooting {sh['wall_s']:.0f} s ({sh['newton_iterations']} "
+          f"Newton iterations, {sh['krylov_products']} products) against marching "
+          f"{m['wall_s']:.0f} s ({m['periods']} periods)", "—"),
+         ("Sh̄ / Sh̄_tail, shooting against marching",
+          f"{per['sherwood']['Sh_mean']['relative_difference']:.1e} / "
+          f"{per['sherwood']['Sh_tail']['relative_difference']:.1e} apart (marching's own "
+          f"remaining transient {per['sherwood']['Sh_tail']['march_remaining_estimate']:.1e})", "—"),
+         ("the substrate's relaxation time, fitted to the march", f"{m['relaxation']['tau_s']:.2f} s",
+          "≈ 1 s to the quasi-steady state (Fig. 3)")])
+
     th = _load("th_wp/fsi3_wp.json")
     finest = min(th["points"], key=lambda p: (p["h"], p["dt"]))
     worst = max((q[k], name, k.split("_")[0]) for name, q in finest["all"].items()
@@ -164,7 +184,7 @@ def groups() -> list[Group]:
         "`python -m verification.th_work_precision RUN …` (Turek–Hron page)",
         [("worst error of a mean, amplitude or frequency", f"{worst[0] * 100:.1f} % ({worst[1]} "
           f"{worst[2]}; the lift's and the vertical tip's near-zero means aside)", "0 (benchmark)")])
-    return [static, moving, sweep, main_job, bench_th]
+    return [static, moving, sweep, periodic, main_job, bench_th]
 
 
 def markdown(table: list[Group]) -> str:
