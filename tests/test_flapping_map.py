@@ -15,6 +15,12 @@ def mode(f, g):
     return {"frequency": f, "growth_rate": g}
 
 
+def test_a_growing_mode_that_does_not_oscillate_is_a_static_divergence():
+    assert classify(mode(0.0, 101.3), HEAD, 61.7) == "divergence"
+    assert classify(mode(0.0, -5.0), HEAD, None) == "stable"
+    assert classify(mode(2.0, 10.0), HEAD, None) == "flutter"
+
+
 def test_a_decaying_mode_is_stable_whatever_its_neighbours():
     assert classify(mode(166.6, -1.0), HEAD, 0.0) == "stable"
     assert classify(mode(166.6, 0.0), HEAD, 0.0) == "stable"
@@ -50,7 +56,16 @@ def test_the_slope_across_the_map_takes_the_place_of_the_local_one():
     # a mode that keeps ~202 Hz over a factor 16 in E is set by the flow, with no reference near it
     assert classify(mode(202.3, 160.0), HEAD, 0.134, s_grid=0.004) == "wake"
     assert classify(mode(202.3, 160.0), HEAD, 0.134) == "flutter"  # the local slope alone
-    assert classify(mode(170.0, 160.0), HEAD, 0.02, s_grid=0.3) == "flutter"
+    # where the local slope is decisive, it decides: the shipped tail's mode keeps ~195-200 Hz at
+    # E = 250 and 1000 Pa, but followed in small steps its frequency follows the stiffness
+    assert classify(mode(193.5, 25.0), HEAD, 0.189, s_grid=-0.004) == "flutter"
+    assert classify(mode(170.0, 160.0), HEAD, 0.02, s_grid=0.3) == "wake"
+    assert classify(mode(170.0, 160.0), HEAD, -1.4, s_grid=0.3) == "flutter"
+    assert classify(mode(170.0, 160.0), HEAD, None, s_grid=0.01) == "wake"
+    # flow-set locally with no reference near: wake only if it keeps its frequency across E too
+    assert classify(mode(202.3, 160.0), HEAD, 0.05, s_grid=0.004) == "wake"
+    assert classify(mode(202.3, 160.0), HEAD, 0.05) == "mixed"
+    assert classify(mode(202.3, 160.0), HEAD, 0.05, s_grid=0.12) == "mixed"
 
 
 def test_grid_slope_uses_the_widest_step_to_the_same_mode():
@@ -106,7 +121,7 @@ def test_members_and_summary_pick_the_largest_growth_and_the_wake_modes_near_225
     text = markdown(res, "python -m verification.flapping_map --quick")
     assert "γ = 150.0 1/s at 220.0 Hz (wake), root-0.1d" in text
     assert "root-0.1d L 4.5 d u0 0.4 E 250 (220.0 Hz" in text
-    assert "1 wake, 1 flutter, 0 mixed, 1 stable, 1 failed" in text
+    assert "1 wake, 1 flutter, 0 mixed, 0 divergence, 1 stable, 1 failed" in text
     assert "0 of 2 geometries keep an unstable mode" in text
     assert "Largest growing wake mode:** γ = 150.0 1/s at 220.0 Hz, root-0.1d" in text
     assert "no static state" in text

@@ -18,14 +18,14 @@ functions), on the quick FSI mesh (40 µm on the surface unless ``--h``):
 The references without a moving tail are the rigid-tail streamer and **the head alone** (once per
 u0): a rigid tail of any root width is a splitter plate, which suppresses the shedding, so a
 filament that lets the head shed is to be compared with the bare head. Each unstable elastic mode
-is classified (:func:`classify`) by s = d ln f / d ln E — over the widest step in E to the same
-mode (an unstable mode within ``F_TOL`` of its frequency) at another E of the map where there is
-one, else from following it to 1.2 E on the same mesh — and by whether a reference has an unstable
-mode within ``F_TOL`` of its frequency: **flutter** if s ≥ ``S_FLUTTER`` (its frequency follows the
-tail's stiffness), or if s is not near 0 and no reference mode is near it; **wake** if
-|s| < ``S_WAKE`` (its frequency is set by the flow) and a reference mode is near it or it keeps its
-frequency across E; **mixed** otherwise. The classes are derived again from the stored numbers
-whenever the table is written (``--render``).
+is classified (:func:`classify`) by s = d ln f / d ln E — from following the mode to 1.2 E on the
+same mesh, or, where that is between the bounds below, over the widest step in E to the same mode
+(an unstable mode within ``F_TOL`` of its frequency) at another E of the map — and by whether a
+reference has an unstable mode within ``F_TOL`` of its frequency: **flutter** if s ≥ ``S_FLUTTER``
+(its frequency follows the tail's stiffness), or if s is not near 0 and no reference mode is near
+it; **wake** if |s| < ``S_WAKE`` (its frequency is set by the flow) and a reference mode is near it
+or it keeps its frequency across E; **mixed** otherwise. The classes are derived again from the
+stored numbers whenever the table is written (``--render``).
 
 The shifts of the shift-invert Arnoldi lie at a positive growth rate (``SHIFT_GAMMA``) and at
 several frequencies, so that a growing mode is nearer a shift than the strongly damped ones around
@@ -65,6 +65,8 @@ S_WAKE = 0.1
 #: tail alone: 1/2; the shipped tail's flutter mode near its threshold, from the stability study's
 #: E branch: ≈ 0.19)
 S_FLUTTER = 0.15
+#: below this frequency [Hz] a growing mode is a static divergence, not an oscillation
+F_STATIC = 1.0
 #: the relative step in E used to measure d ln f / d ln E
 E_STEP = 1.2
 #: the shifts: growth rate [1/s] and frequencies [Hz]
@@ -123,12 +125,13 @@ def nearest_unstable(f: float, reference: list[dict], f_tol: float = F_TOL) -> d
 
 def classify(mode: dict, reference: list[dict], dlnf_dlnE: float | None, *, s_grid: float | None = None,
              f_tol: float = F_TOL, s_wake: float = S_WAKE, s_flutter: float = S_FLUTTER) -> str:
-    """``"stable"``, ``"wake"``, ``"flutter"`` or ``"mixed"`` for an elastic-tail mode (``growth_rate``,
+    """``"stable"``, ``"divergence"``, ``"wake"``, ``"flutter"`` or ``"mixed"`` for an elastic-tail mode (``growth_rate``,
     ``frequency``), given the modes of the references without a moving tail (``reference``: the
-    rigid-tail streamer's and the head alone's), the mode's s = d ln f / d ln E from a small step
-    in E (``dlnf_dlnE``) and, where the same mode (an unstable mode within ``f_tol``) was found at
-    another E of the map, s over that wide step (``s_grid``, :func:`grid_slope`; it takes the
-    place of the local s). None: not measured. A growing mode is
+    rigid-tail streamer's and the head alone's) and s = d ln f / d ln E: from following the mode
+    to 1.2 E on the same mesh (``dlnf_dlnE``, decisive when s ≥ ``s_flutter`` or |s| < ``s_wake``)
+    or, when that s lies between the bounds, is negative or was not measured, over the widest step
+    in E to the same mode (an unstable mode within ``f_tol``) elsewhere in the map (``s_grid``,
+    :func:`grid_slope`; None: none found). A growing mode is
 
     - flutter if its frequency follows the tail's stiffness (s ≥ ``s_flutter``; a mode of the tail
       alone has s = 1/2);
@@ -140,12 +143,17 @@ def classify(mode: dict, reference: list[dict], dlnf_dlnE: float | None, *, s_gr
     """
     if mode["growth_rate"] <= 0:
         return "stable"
-    s = s_grid if s_grid is not None else dlnf_dlnE
+    if abs(mode["frequency"]) < F_STATIC:
+        return "divergence"
+    s = dlnf_dlnE
+    if s_grid is not None and (s is None or not (s >= s_flutter or abs(s) < s_wake)):
+        s = s_grid
     if s is not None and s >= s_flutter:
         return "flutter"
     flow_set = s is not None and abs(s) < s_wake
     near = nearest_unstable(mode["frequency"], reference, f_tol) is not None
-    if flow_set and (near or s_grid is not None):
+    kept = s_grid is not None and abs(s_grid) < s_wake  # the same frequency across the map's E
+    if flow_set and (near or kept):
         return "wake"
     if not flow_set and not near:
         return "flutter"
@@ -389,10 +397,10 @@ def markdown(res: dict, command: str) -> str:
          "(its least stable one when none grows) with its class; s = d ln f / d ln E of that mode "
          f"(E → {E_STEP} E), and over the widest step in E to the same mode elsewhere in the map (an unstable "
          f"mode within {100 * F_TOL:g} % of its frequency); more unstable modes after a semicolon. "
-         "Classes (`verification.flapping_map.classify`): flutter, s ≥ "
-         f"{S_FLUTTER} (the frequency follows the stiffness) or no reference mode near it; wake, |s| < {S_WAKE} "
-         "(the frequency set by the flow) with an unstable mode of the head alone or the rigid tail within "
-         f"{100 * F_TOL:g} %, or the same frequency across E; mixed otherwise.", "",
+         "Classes (`verification.flapping_map.classify`; s from 1.2 E, or across E where that one lies between "
+         f"the bounds): flutter, s ≥ {S_FLUTTER} (the frequency follows the stiffness) or no reference mode near "
+         f"it; wake, |s| < {S_WAKE} (the frequency set by the flow) with an unstable mode of the head alone or the "
+         f"rigid tail within {100 * F_TOL:g} %, or the same frequency across E; mixed otherwise.", "",
          "| tail | L / d | u0 [m/s] | E [Pa] | rigid tail: f [Hz], γ [1/s] | elastic: f [Hz] | γ [1/s] | solid share | s (1.2 E) | s (across E) | class |",
          "|---|---|---|---|---|---|---|---|---|---|---|"]
     for r in rows:
@@ -439,7 +447,11 @@ def summary_lines(res: dict) -> list[str]:
                        f"L = {w['length_d']:g} d, u0 = {w['u0']:g} m/s, E = {w['E']:g} Pa; wake modes in "
                        f"{len({(m['tail'], m['length_d'], m['u0'], m['E']) for m in wk})} members, "
                        f"at {min(m['f'] for m in wk):.1f}–{max(m['f'] for m in wk):.1f} Hz.")
-    counts = {c: sum(r["class"] == c for r in rows) for c in ("wake", "flutter", "mixed", "stable", "failed")}
+    counts = {c: sum(r["class"] == c for r in rows) for c in ("wake", "flutter", "mixed", "divergence", "stable", "failed")}
+    div = sorted({f"{m['tail']} E {m['E']:g}" for m in modes if m["class"] == "divergence"})
+    if div:
+        out.append("- **Static divergence** (a growing mode with f = 0: the symmetric static state is itself unstable): "
+                   + ", ".join(div) + ". Where no static state is reached (softer E), such a crossing is a possible reason (not checked).")
     out.append("- **Classes of the leading elastic mode:** " + ", ".join(f"{v} {k}" for k, v in counts.items()) +
                f" (of {len(rows)} members).")
     near = [m for m in modes if m["class"] in ("wake", "mixed") and abs(m["f"] - HEAD_ALONE_HZ) <= 0.1 * HEAD_ALONE_HZ]
@@ -449,8 +461,10 @@ def summary_lines(res: dict) -> list[str]:
     return out
 
 
-MARKS = {"wake": ("o", "wake"), "flutter": ("^", "flutter"), "mixed": ("D", "mixed")}
-CLASS_COLOURS = {"wake": "#4c8bd6", "flutter": "#e0674f", "mixed": "#a57cc9", "stable": "#dddddd", "failed": "#ffffff"}
+MARKS = {"wake": ("o", "wake"), "flutter": ("^", "flutter"), "mixed": ("D", "mixed"),
+         "divergence": ("v", "divergence (f = 0)")}
+CLASS_COLOURS = {"wake": "#4c8bd6", "flutter": "#e0674f", "mixed": "#a57cc9", "divergence": "#e8c547",
+                 "stable": "#dddddd", "failed": "#ffffff"}
 
 
 def _selection(rows: list[dict]) -> tuple[float, float, list[dict]]:
@@ -481,11 +495,11 @@ def figure(res: dict, path: Path) -> Path:
         ax_g, ax_f = axes[0, col], axes[1, col]
         span = max([r["width_d"] for r in rk], default=1.0)
         for r in rk:
+            dx = 0.012 * span * (Es.index(r["E"]) - (len(Es) - 1) / 2)
             if r["class"] == "failed":
                 for ax in (ax_g, ax_f):
-                    ax.plot(r["width_d"], 0.0 if ax is ax_g else 0.0, "x", color=colours[r["E"]], ms=8)
+                    ax.plot(r["width_d"] + dx, 0.0, "x", color=colours[r["E"]], ms=8)
                 continue
-            dx = 0.012 * span * (Es.index(r["E"]) - (len(Es) - 1) / 2)
             for m in ([{"f": r["f"], "g": r["g"], "class": r["class"]}] if r["class"] != "stable" else []) + r["others"]:
                 mk = MARKS[m["class"]][0]
                 ax_g.plot(r["width_d"] + dx, m["g"], mk, color=colours[r["E"]], ms=7, mec="k", mew=0.5)
@@ -546,8 +560,8 @@ def class_figure(res: dict, path: Path) -> Path:
     ax.set_yticks([j + 0.5 for j in range(len(Es))], [f"E = {E:g} Pa" for E in Es], fontsize=8)
     ax.set_title(f"leading elastic-tail mode; L = {L_sel:g} d, u0 = {u_sel:g} m/s; (+n): n more unstable",
                  fontsize=9)
-    ax.legend(handles=[Patch(color=CLASS_COLOURS[c], label=c) for c in ("wake", "flutter", "mixed", "stable")],
-              loc="upper center", bbox_to_anchor=(0.5, -0.12), ncol=4, fontsize=8, frameon=False)
+    ax.legend(handles=[Patch(color=CLASS_COLOURS[c], label=c) for c in ("wake", "flutter", "mixed", "divergence", "stable")],
+              loc="upper center", bbox_to_anchor=(0.5, -0.12), ncol=5, fontsize=8, frameon=False)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
