@@ -26,5 +26,5 @@ def test_physics_and_solvers_know_nothing_of_models_files_or_cli():
     for sub in ("physics", "solvers"):
         for f in (PKG / sub).glob("*.py"):
             src = f.read_text()
-            for bad in ("from streamer.io", "from ..io", "from ..cli", "from ..model", "open("):
+            for bad in ("from streamer.io", "from ..io", "from ..cli", "from ..model", "from ..observers", "open("):
                 assert bad not in src, (f.name, bad)

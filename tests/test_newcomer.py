@@ -317,7 +317,7 @@ def test_waiting_line_shows_the_solver_postfix(capsys):
 def test_steady_flow_shows_reynolds_and_newton(monkeypatch):
     """The steady Navier-Stokes solve (here: direct Newton, no continuation, which showed
     nothing before) shows the Reynolds number, Newton's iteration and residual."""
-    import streamer.observers as observers
+    import streamer.progress as observers
     from streamer.geometry import StreamerGeometry, build_mesh
     from streamer.physics.flow import solve_steady_ns
 

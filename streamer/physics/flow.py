@@ -535,7 +535,7 @@ def solve_steady_ns(
         ``False``: one Newton solve from the Stokes solution
     solver : linear solver ("auto" | "pardiso" | "scipy"), see :mod:`streamer.linalg`
     tol : Newton's relative step tolerance
-    progress : show a live status line (:class:`streamer.observers.waiting`): the Reynolds
+    progress : show a live status line (:class:`streamer.progress.waiting`): the Reynolds
         number of the current Newton solve, its iteration and residual
     re_start : Reynolds number of the first Navier–Stokes step
     growth : initial factor between continuation scales (> 1)
@@ -558,7 +558,7 @@ def solve_steady_ns(
     ------
     FlowConvergenceError if the continuation cannot reach the target.
     """
-    from ..observers import waiting
+    from ..progress import waiting
 
     t_start = time.perf_counter()
     prob = SteadyNavierStokes(mesh, rho, mu, inlet, walls, no_slip_boundaries, outlet, **problem_kwargs)
