@@ -197,10 +197,8 @@ def markdown(table: list[Group]) -> str:
     for i, g in enumerate(table):
         lines.append(f"| **{g.title}** {marks[i]} | | |")
         lines += [f"| {q} | {o} | {p} |" for q, o, p in g.rows]
-    lines.append("")
-    lines += [f"{marks[i]} {g.where[0].upper()}{g.where[1:]}. Made by {g.command}.  "
-              for i, g in enumerate(table)]
-    lines[-1] = lines[-1].rstrip()
+    for i, g in enumerate(table):  # one short paragraph per note
+        lines += ["", f"{marks[i]} {g.where[0].upper()}{g.where[1:]}. Made by {g.command}."]
     return "\n".join(lines) + "\n"
 
 
